@@ -1,0 +1,34 @@
+# The project's two commands: `make demo` and `make test`. Both create the virtual environment
+# (.venv, from PyPI) on first use, so a fresh machine needs nothing but Python 3.10+ and make.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+OUT ?= demo-output
+
+.PHONY: env test lint typecheck pytest demo clean
+
+$(STAMP): pyproject.toml setup.py setup.cfg
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	touch $(STAMP)
+
+env: $(STAMP)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+typecheck: $(STAMP)
+	$(BIN)/mypy
+
+# pytest's exit status 5 (no tests collected) is non-zero, so it fails the target too.
+pytest: $(STAMP)
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+test: lint typecheck pytest
+
+demo: $(STAMP)
+	$(BIN)/kachaka-lidar demo --out $(OUT) $(DEMO_ARGS)
+
+clean:
+	rm -rf build install log .mypy_cache .pytest_cache .ruff_cache

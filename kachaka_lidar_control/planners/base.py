@@ -1,0 +1,197 @@
+"""The Planner port: what a planner sees, what it returns, and how it is found by name.
+
+A planner proposes a nominal command while the supervisor is in FORWARD; it never decides safety.
+The supervisor's rotations and stop override it, and the safety filter clamps whatever it returns.
+
+Invariants:
+- ``Planner.plan`` is a pure function of its observation and the planner's own state; it reads no
+  clock and no global (time arrives in the observation).
+- Every planner declares ``budget_s``, the wall time it may take per call; the supervisor measures
+  it and falls back to ``reactive`` when a call overruns, raises or returns a non-finite command.
+- Planners are found in a :class:`PlannerRegistry` by name; third-party planners register through
+  the entry-point group ``kachaka_lidar_control.planners`` (the entry point names a
+  :class:`PlannerEntry`).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import numpy.typing as npt
+
+from kachaka_lidar_control.config import replace, specs
+from kachaka_lidar_control.estimation.sectors import SectorDistances
+from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, Command, Footprint
+
+_LOG = logging.getLogger(__name__)
+
+ENTRY_POINT_GROUP = "kachaka_lidar_control.planners"
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a planner sees on one tick.
+
+    Attributes:
+        points: ``(N, 2)`` obstacle points in the robot frame [m] (x forward, y left), valid readings
+            only, with the robot's own body filtered out.
+        sectors: the supervisor's three sector distances [m].
+        velocity: the command last published (the robot's best-known velocity) [m/s, rad/s].
+        goal: goal position in the robot frame [m], or None to explore.
+        stamp: time of the scan [s] (injected; planners never read a clock).
+    """
+
+    points: npt.NDArray[np.float64]
+    sectors: SectorDistances
+    velocity: Command = Command()
+    goal: tuple[float, float] | None = None
+    stamp: float = 0.0
+
+
+@dataclass(frozen=True)
+class MotionBounds:
+    """Limits a planner should plan within (the safety filter enforces them regardless).
+
+    Attributes:
+        cruise_speed: preferred forward speed [m/s] (the policy's forward speed).
+        max_linear_speed: forward speed limit [m/s].
+        max_angular_speed: yaw rate limit [rad/s].
+        max_linear_accel: forward acceleration limit [m/s^2].
+        max_angular_accel: yaw acceleration limit [rad/s^2].
+        period: control period [s].
+        footprint: the robot's body.
+    """
+
+    cruise_speed: float = 0.2
+    max_linear_speed: float = 0.3
+    max_angular_speed: float = 1.57
+    max_linear_accel: float = 0.5
+    max_angular_accel: float = 3.0
+    period: float = 0.1
+    footprint: Footprint = KACHAKA_FOOTPRINT
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """A nominal-command proposer.
+
+    Attributes:
+        name: registry name.
+        budget_s: wall time allowed per ``plan`` call [s].
+        guard_distance: the supervisor threshold [m] to use with this planner, or None for the
+            policy's threshold.
+    """
+
+    name: str
+    budget_s: float
+    guard_distance: float | None
+
+    def plan(self, observation: Observation) -> Command:
+        """Return the nominal command for this observation."""
+        ...
+
+
+PlannerFactory = Callable[[Any, MotionBounds], Planner]
+
+
+@dataclass(frozen=True)
+class PlannerEntry:
+    """A registered planner: its name, typed config (ROS parameters ``NAME.*``) and factory.
+
+    Attributes:
+        name: registry and parameter-namespace name.
+        config_type: a config dataclass built with ``config.param`` fields, or None when the
+            planner has no settings.
+        factory: ``factory(config, bounds) -> Planner``.
+        description: one line for listings.
+        test_only: True for planners that exist to test the safety layer (never for a robot).
+    """
+
+    name: str
+    config_type: type | None
+    factory: PlannerFactory
+    description: str = ""
+    test_only: bool = False
+
+    def default_config(self) -> Any:
+        """A default instance of the planner's config (None when it has none)."""
+        return self.config_type() if self.config_type is not None else None
+
+    def build(self, bounds: MotionBounds, overrides: Mapping[str, Any] | None = None) -> Planner:
+        """Create the planner, with config field overrides applied and validated."""
+        config = self.default_config()
+        if overrides and config is not None:
+            config = replace(config, overrides)
+        return self.factory(config, bounds)
+
+
+class UnknownPlannerError(KeyError):
+    """A planner name that is not registered; the message lists the known ones."""
+
+    def __init__(self, name: str, known: Iterable[str]) -> None:
+        self.name = name
+        self.known = tuple(sorted(known))
+        super().__init__(f"unknown planner {name!r}; known planners: {', '.join(self.known)}")
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+@dataclass
+class PlannerRegistry:
+    """Planners by name. Built-ins are added by ``planners.default_registry()``."""
+
+    entries: dict[str, PlannerEntry] = field(default_factory=dict)
+
+    def register(self, entry: PlannerEntry) -> None:
+        """Add a planner; a name already present is an error (no silent shadowing)."""
+        if entry.name in self.entries:
+            raise ValueError(f"planner {entry.name!r} is already registered")
+        if not entry.name.isidentifier():
+            raise ValueError(f"planner name {entry.name!r} must be an identifier")
+        self.entries[entry.name] = entry
+
+    def get(self, name: str) -> PlannerEntry:
+        """The entry for ``name``.
+
+        Raises:
+            UnknownPlannerError: listing the known names.
+        """
+        try:
+            return self.entries[name]
+        except KeyError:
+            raise UnknownPlannerError(name, self.entries) from None
+
+    def names(self) -> tuple[str, ...]:
+        """Registered names, sorted."""
+        return tuple(sorted(self.entries))
+
+    def discover(self, group: str = ENTRY_POINT_GROUP) -> list[str]:
+        """Register planners advertised through an entry-point group; return the names added.
+
+        An entry point that fails to load, or that does not name a ``PlannerEntry``, is logged and
+        skipped: a broken plugin must not take the supervisor down.
+        """
+        added: list[str] = []
+        for ep in metadata.entry_points(group=group):
+            try:
+                entry = ep.load()
+                if callable(entry) and not isinstance(entry, PlannerEntry):
+                    entry = entry()
+                if not isinstance(entry, PlannerEntry):
+                    raise TypeError(f"{ep.value} is not a PlannerEntry")
+                self.register(entry)
+                added.append(entry.name)
+            except Exception as exc:  # a plugin's failure is reported, never fatal
+                _LOG.warning("planner plugin %s skipped: %s", ep.name, exc)
+        return added
+
+
+def config_param_specs(entry: PlannerEntry) -> list[Any]:
+    """The parameter specs of a planner's config (empty when it has none)."""
+    return list(specs(entry.config_type)) if entry.config_type is not None else []

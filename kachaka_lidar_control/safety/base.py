@@ -1,0 +1,91 @@
+"""The command-filter port and the box clamp every filter ends with.
+
+Invariants of every ``CommandFilter.apply`` result: the command is finite, within the box of
+:class:`Limits`, and exactly zero when the scan is stale or invalid (``scan_ok`` false).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from kachaka_lidar_control.safety.limits import Limits
+from kachaka_lidar_control.types import STOP_COMMAND, Command
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """What a filter did to one nominal command.
+
+    Attributes:
+        command: the command to publish [m/s, rad/s].
+        source: "qp", "fallback", "clamp" or "stop" (what produced ``command``).
+        intervened: True when ``command`` differs from the nominal beyond the tolerance.
+        reason: why it intervened or fell back ("" when it did not).
+        constraints: number of active collision constraints considered.
+    """
+
+    command: Command
+    source: str
+    intervened: bool
+    reason: str = ""
+    constraints: int = 0
+
+
+class CommandFilter(Protocol):
+    """Turns a nominal command into one that respects the limits and the obstacles."""
+
+    def apply(
+        self,
+        nominal: Command,
+        points: npt.NDArray[np.float64] | None,
+        last: Command,
+        dt: float,
+        *,
+        scan_ok: bool,
+    ) -> FilterResult:
+        """Filter ``nominal`` given robot-frame obstacle ``points`` [m], the last output and the
+        time ``dt`` [s] since it; ``scan_ok`` false forces a stop."""
+        ...
+
+
+def clamp_to_box(command: Command, limits: Limits) -> Command:
+    """Clip each component into the speed box (non-finite components become 0)."""
+    v = command.linear if math.isfinite(command.linear) else 0.0
+    w = command.angular if math.isfinite(command.angular) else 0.0
+    v = min(max(v, limits.min_linear_speed), limits.max_linear_speed)
+    w = min(max(w, -limits.max_angular_speed), limits.max_angular_speed)
+    return Command(v, w)
+
+
+def differs(a: Command, b: Command, tolerance: float = 1e-6) -> bool:
+    """True when two commands differ by more than ``tolerance`` in either component."""
+    return abs(a.linear - b.linear) > tolerance or abs(a.angular - b.angular) > tolerance
+
+
+@dataclass
+class BoxFilter:
+    """Speed-box clamp and stop-when-blind; no obstacle constraints (the QP filter adds those)."""
+
+    limits: Limits
+
+    def apply(
+        self,
+        nominal: Command,
+        points: npt.NDArray[np.float64] | None,
+        last: Command,
+        dt: float,
+        *,
+        scan_ok: bool,
+    ) -> FilterResult:
+        """Clamp ``nominal`` to the box, or stop when the scan is not usable."""
+        del points, last, dt
+        if not scan_ok:
+            return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(), "scan not usable")
+        out = clamp_to_box(nominal, self.limits)
+        changed = differs(out, nominal)
+        return FilterResult(out, "clamp", changed, "speed limit" if changed else "")

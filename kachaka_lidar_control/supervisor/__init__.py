@@ -1,0 +1,1 @@
+"""Supervisor: the state machine, classifier, watchdog, planner fallback and audit trail."""
