@@ -149,7 +149,8 @@ def replace(config: C, changes: Mapping[str, Any]) -> C:
         if name not in known:
             raise ConfigError(f"unknown parameter {name!r}")
         spec = known[name]
-        if isinstance(spec.default, float) and isinstance(value, int) and not isinstance(value, bool):
+        is_int = isinstance(value, int) and not isinstance(value, bool)
+        if isinstance(spec.default, float) and is_int:
             value = float(value)
         _check_value(spec, value, type(spec.default))
         coerced[name] = value

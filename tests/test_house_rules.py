@@ -40,9 +40,8 @@ def test_every_module_opens_with_a_docstring() -> None:
     missing = []
     for f in sorted(PACKAGE.rglob("*.py")):
         tree = ast.parse(f.read_text())
-        if f.name != "__init__.py" or tree.body:
-            if ast.get_docstring(tree) is None:
-                missing.append(str(f.relative_to(PACKAGE)))
+        if (f.name != "__init__.py" or tree.body) and ast.get_docstring(tree) is None:
+            missing.append(str(f.relative_to(PACKAGE)))
     assert missing == []
 
 

@@ -5,6 +5,7 @@ Pure Python + numpy; never imports ROS.
 
 from kachaka_lidar_control.estimation.config import GeometryConfig
 from kachaka_lidar_control.estimation.perception import (
+    Estimator,
     Perception,
     SectorClass,
     SectorClasses,
@@ -16,6 +17,7 @@ from kachaka_lidar_control.estimation.sectors import SectorDistances, sector_min
 
 __all__ = [
     "MAX_RAYS",
+    "Estimator",
     "GeometryConfig",
     "Perception",
     "Scan",

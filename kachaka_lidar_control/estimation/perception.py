@@ -11,7 +11,6 @@ Obstacle points are returned in the robot frame for the safety filter and the pl
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -127,6 +126,19 @@ def front_is_clear(perception: Perception) -> bool:
     return perception.classes.front is SectorClass.CLEAR
 
 
-def finite_or(value: float, default: float) -> float:
-    """``value`` when finite, else ``default`` (for JSON and logs)."""
-    return value if math.isfinite(value) else default
+class Estimator:
+    """Stateful scan processing: the supervisor's single entry point into estimation.
+
+    Holds whatever must persist between scans (filters, hysteresis); ``reset`` forgets it, for
+    example after the watchdog declared the scans stale.
+    """
+
+    def __init__(self, geometry: GeometryConfig) -> None:
+        self.geometry = geometry
+
+    def update(self, scan: Scan, threshold: float) -> Perception:
+        """Process one validated scan against the supervisor's threshold [m]."""
+        return perceive(scan, self.geometry, threshold)
+
+    def reset(self) -> None:
+        """Forget the history (nothing to forget without filtering)."""

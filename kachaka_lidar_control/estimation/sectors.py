@@ -43,7 +43,7 @@ class SectorDistances:
 
 
 def ray_bearings(n: int, angle_min: float, angle_increment: float, laser_yaw: float) -> FloatArray:
-    """Robot-frame bearings [rad] of ``n`` rays, wrapped to ``[-pi, pi)`` as policy.md defines it."""
+    """Robot-frame bearings [rad] of ``n`` rays, wrapped to ``[-pi, pi)`` as in policy.md."""
     theta = angle_min + np.arange(n, dtype=np.float64) * angle_increment
     with np.errstate(invalid="ignore"):
         return np.asarray(np.remainder(theta + laser_yaw + math.pi, 2.0 * math.pi) - math.pi)

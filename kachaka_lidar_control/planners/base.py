@@ -26,7 +26,7 @@ import numpy.typing as npt
 
 from kachaka_lidar_control.config import replace, specs
 from kachaka_lidar_control.estimation.sectors import SectorDistances
-from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, Command, Footprint
+from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, STOP_COMMAND, Command, Footprint
 
 _LOG = logging.getLogger(__name__)
 
@@ -38,8 +38,8 @@ class Observation:
     """What a planner sees on one tick.
 
     Attributes:
-        points: ``(N, 2)`` obstacle points in the robot frame [m] (x forward, y left), valid readings
-            only, with the robot's own body filtered out.
+        points: ``(N, 2)`` obstacle points in the robot frame [m] (x forward, y left), valid
+            readings only, with the robot's own body filtered out.
         sectors: the supervisor's three sector distances [m].
         velocity: the command last published (the robot's best-known velocity) [m/s, rad/s].
         goal: goal position in the robot frame [m], or None to explore.
@@ -48,7 +48,7 @@ class Observation:
 
     points: npt.NDArray[np.float64]
     sectors: SectorDistances
-    velocity: Command = Command()
+    velocity: Command = STOP_COMMAND
     goal: tuple[float, float] | None = None
     stamp: float = 0.0
 
