@@ -1,0 +1,1 @@
+"""Sub-commands of ``kachaka-lidar``: one module each, with ``add_parser(subparsers)``."""

@@ -1,0 +1,102 @@
+"""The full parameter set of the controller node, built from the typed configs of every part.
+
+Each :class:`ParamGroup` binds a config dataclass to a namespace prefix (``""`` for top-level,
+``"safety."``, ``"estimation."``, ``"<planner>."``). The node declares its ROS parameters from
+:func:`controller_groups`, and ``config/params.yaml`` and the README's table are generated from
+the same list, so there is exactly one source of truth. Pure Python: no ROS import.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from kachaka_lidar_control.config import ParamSpec, Validated, param, specs
+from kachaka_lidar_control.estimation.config import GeometryConfig
+from kachaka_lidar_control.planners import PlannerRegistry, default_registry
+from kachaka_lidar_control.safety.limits import Limits
+from kachaka_lidar_control.supervisor.config import SupervisorConfig
+
+
+@dataclass(frozen=True)
+class NodeConfig(Validated):
+    """The ROS adapter's own settings: topic names, audit file, diagnostics."""
+
+    scan_topic: str = param(
+        "/kachaka/lidar/scan", "LaserScan input topic (the bridge's namespace may differ)",
+        read_only=True,
+    )
+    cmd_vel_topic: str = param(
+        "/kachaka/manual_control/cmd_vel", "Twist output topic", read_only=True,
+    )
+    odom_topic: str = param(
+        "/kachaka/odometry/odometry", "Odometry input, used to express goals in the robot frame",
+        read_only=True,
+    )
+    goal_topic: str = param(
+        "/goal_pose", "PoseStamped goal in the odometry frame (RViz's 2D Goal Pose)",
+        read_only=True,
+    )
+    audit_log: str = param(
+        "", "append every audit record to this JSON Lines file (empty: no file)", read_only=True,
+    )
+    diagnostics_rate: float = param(
+        1.0, "rate [Hz] of /diagnostics", unit="Hz", minimum=0.1, maximum=10.0, read_only=True,
+    )
+
+
+@dataclass(frozen=True)
+class ParamGroup:
+    """A config dataclass under a parameter prefix.
+
+    Attributes:
+        key: unique name of the group ("supervisor", "planner.vfh", ...).
+        prefix: the ROS parameter prefix, "" or ending in ".".
+        config_type: the config dataclass.
+    """
+
+    key: str
+    prefix: str
+    config_type: type
+
+    def names(self) -> list[str]:
+        """Full parameter names of the group."""
+        return [self.prefix + s.name for s in specs(self.config_type)]
+
+
+def controller_groups(registry: PlannerRegistry | None = None) -> list[ParamGroup]:
+    """Every parameter group of the controller node, planners' groups included."""
+    groups = [
+        ParamGroup("supervisor", "", SupervisorConfig),
+        ParamGroup("geometry", "", GeometryConfig),
+        ParamGroup("node", "", NodeConfig),
+        ParamGroup("limits", "safety.", Limits),
+    ]
+    registry = registry or default_registry()
+    for name in registry.names():
+        entry = registry.get(name)
+        if entry.config_type is not None:
+            groups.append(ParamGroup(f"planner.{name}", f"{name}.", entry.config_type))
+    return groups
+
+
+def all_specs(groups: Sequence[ParamGroup]) -> Iterator[tuple[str, ParamSpec]]:
+    """``(full name, spec)`` of every parameter, in declaration order.
+
+    Raises:
+        ValueError: when two groups declare the same full name.
+    """
+    seen: set[str] = set()
+    for group in groups:
+        for spec in specs(group.config_type):
+            full = group.prefix + spec.name
+            if full in seen:
+                raise ValueError(f"parameter {full!r} is declared twice")
+            seen.add(full)
+            yield full, spec
+
+
+def defaults(groups: Sequence[ParamGroup]) -> dict[str, Any]:
+    """Every parameter's default, by full name."""
+    return {name: spec.default for name, spec in all_specs(groups)}

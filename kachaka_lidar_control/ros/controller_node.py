@@ -1,0 +1,273 @@
+"""The ``kachaka_lidar_control`` node: LaserScan in, Twist out, every decision audited.
+
+A thin adapter (architecture.md rule 7): callbacks convert messages to core types, call the
+:class:`~kachaka_lidar_control.supervisor.Supervisor`, convert back and publish.
+
+- ``scan_topic`` (sensor_msgs/LaserScan, best effort, keep last 10): decide and publish at once.
+- a timer at ``control_rate``: watchdog and republish, so the Kachaka's 0.3 s hold never lapses.
+- ``cmd_vel_topic`` (geometry_msgs/Twist, depth 10): only ``linear.x``/``angular.z`` non-zero.
+- ``~/transitions`` (std_msgs/String, reliable, transient local, depth 100): audit records as JSON.
+- ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) at ``diagnostics_rate``.
+- ``odom_topic`` + ``goal_topic``: a goal in the odometry frame, handed to planners in the robot
+  frame.
+
+On SIGINT/SIGTERM it publishes a zero Twist, waits briefly for it to leave, then shuts down. rclpy's
+own signal handler is disabled for that (toolchain-notes.md: with it, the context is gone before
+user code can publish).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import IO, Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+
+from kachaka_lidar_control.config import ConfigError
+from kachaka_lidar_control.parameters import NodeConfig, controller_groups
+from kachaka_lidar_control.planners import UnknownPlannerError, default_registry
+from kachaka_lidar_control.ros.conversions import pose_from_msg, scan_from_msg, twist_from_command
+from kachaka_lidar_control.ros.isolation import ensure_isolated_env
+from kachaka_lidar_control.ros.params import ConfigBinder, logger_bridge
+from kachaka_lidar_control.supervisor import AuditRecord, AuditTrail, Supervisor
+from kachaka_lidar_control.types import STOP_COMMAND, Pose2D
+
+NODE_NAME = "kachaka_lidar_control"
+SCAN_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=10
+)
+AUDIT_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+_LEVELS = {
+    "OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR,
+}
+
+
+class ControllerNode(Node):
+    """The supervisor on a ROS graph."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.registry = default_registry()
+        self.binder = ConfigBinder(self, controller_groups(self.registry))
+        self._bridge = logger_bridge(self)
+        cfg = self.binder.configs
+        requested = cfg["supervisor"].planner
+        if requested not in self.registry.names():
+            reason = UnknownPlannerError(requested, self.registry.names())
+            self.get_logger().error(f"parameter planner refused at start-up: {reason}")
+            self.set_parameters([Parameter("planner", value="reactive")])
+            cfg["supervisor"] = dataclasses.replace(cfg["supervisor"], planner="reactive")
+        node_cfg: NodeConfig = cfg["node"]
+        self._audit_file: IO[str] | None = None
+        trail = AuditTrail([self._log_record])
+        self.supervisor = Supervisor(
+            cfg["supervisor"],
+            geometry=cfg["geometry"],
+            limits=cfg["limits"],
+            registry=self.registry,
+            planner_overrides=self._planner_overrides(),
+            audit=trail,
+        )
+        self.cmd_pub = self.create_publisher(Twist, node_cfg.cmd_vel_topic, 10)
+        self.transitions_pub = self.create_publisher(String, "~/transitions", AUDIT_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        if node_cfg.audit_log:
+            path = Path(node_cfg.audit_log)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._audit_file = path.open("a", encoding="utf-8")
+        trail.add_sink(self._publish_record)
+        self.create_subscription(LaserScan, node_cfg.scan_topic, self._on_scan, SCAN_QOS)
+        self.create_subscription(Odometry, node_cfg.odom_topic, self._on_odom, SCAN_QOS)
+        self.create_subscription(PoseStamped, node_cfg.goal_topic, self._on_goal, 10)
+        period = 1.0 / cfg["supervisor"].control_rate
+        self.create_timer(period, self._on_tick)
+        self.create_timer(1.0 / node_cfg.diagnostics_rate, self._publish_diagnostics)
+        self._pending: dict[str, Any] = {}
+        self._goal_world: tuple[float, float] | None = None
+        self._pose: Pose2D | None = None
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.get_logger().info(
+            f"started: planner={self.supervisor.planner_name} threshold="
+            f"{self.supervisor.threshold:.2f} m scan={node_cfg.scan_topic} "
+            f"cmd_vel={node_cfg.cmd_vel_topic} control_rate={cfg['supervisor'].control_rate} Hz"
+        )
+
+    # -- parameters ------------------------------------------------------------------------------
+
+    def _planner_overrides(self) -> dict[str, dict[str, Any]]:
+        out: dict[str, dict[str, Any]] = {}
+        for key, config in self.binder.configs.items():
+            if key.startswith("planner."):
+                out[key.removeprefix("planner.")] = dict(config.__dict__)
+        return out
+
+    def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        try:
+            proposed = self.binder.propose(parameters)
+            sup = proposed.get("supervisor")
+            if sup is not None and sup.planner not in self.registry.names():
+                raise UnknownPlannerError(sup.planner, self.registry.names())
+        except (ConfigError, UnknownPlannerError) as exc:
+            reason = str(exc)
+            self.get_logger().warning(f"parameter change rejected: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
+        self._pending = proposed
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        del parameters
+        proposed, self._pending = self._pending, {}
+        if not proposed:
+            return
+        self.binder.commit(proposed)
+        cfg = self.binder.configs
+        now = self._now()
+        old_planner = self.supervisor.planner_name
+        self.supervisor.reconfigure(
+            cfg["supervisor"], geometry=cfg["geometry"], limits=cfg["limits"],
+            planner_overrides=self._planner_overrides(),
+        )
+        if cfg["supervisor"].planner != old_planner:
+            self.supervisor.audit.emit(
+                "planner_switch", now, previous=old_planner, planner=cfg["supervisor"].planner
+            )
+        self.get_logger().info(f"parameters applied: {', '.join(sorted(proposed))}")
+
+    # -- callbacks -------------------------------------------------------------------------------
+
+    def _now(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        try:
+            scan = scan_from_msg(msg)
+        except Exception as exc:  # conversion of arbitrary fields must not kill the node
+            self.get_logger().warning(f"scan could not be converted: {exc}")
+            self.supervisor.counters["scan_rejected.conversion_error"] += 1
+            decision = self.supervisor.on_tick(self._now())
+        else:
+            decision = self.supervisor.on_scan(scan, self._now())
+        self.cmd_pub.publish(twist_from_command(decision.command))
+
+    def _on_tick(self) -> None:
+        decision = self.supervisor.on_tick(self._now())
+        self.cmd_pub.publish(twist_from_command(decision.command))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._pose = pose_from_msg(msg.pose.pose)
+        self._update_goal()
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        if not (math.isfinite(p.x) and math.isfinite(p.y)):
+            self.get_logger().warning("goal with non-finite position ignored")
+            return
+        self._goal_world = (float(p.x), float(p.y))
+        self.get_logger().info(f"goal set to ({p.x:.2f}, {p.y:.2f}) in {msg.header.frame_id!r}")
+        self._update_goal()
+
+    def _update_goal(self) -> None:
+        if self._goal_world is None or self._pose is None:
+            return
+        dx, dy = self._goal_world[0] - self._pose.x, self._goal_world[1] - self._pose.y
+        c, s = math.cos(self._pose.yaw), math.sin(self._pose.yaw)
+        self.supervisor.set_goal((c * dx + s * dy, -s * dx + c * dy))
+
+    # -- audit and diagnostics -------------------------------------------------------------------
+
+    def _log_record(self, record: AuditRecord) -> None:
+        self.get_logger().info(record.log_line())
+
+    def _publish_record(self, record: AuditRecord) -> None:
+        line = record.to_json()
+        self.transitions_pub.publish(String(data=line))
+        if self._audit_file is not None:
+            self._audit_file.write(line + "\n")
+            self._audit_file.flush()
+
+    def _publish_diagnostics(self) -> None:
+        status = self.supervisor.status(self._now())
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        entry = DiagnosticStatus(
+            level=_LEVELS[status.level], name=f"{NODE_NAME}: supervisor",
+            message=status.message, hardware_id="kachaka",
+        )
+        entry.values = [KeyValue(key=k, value=v) for k, v in status.values.items()]
+        msg.status = [entry]
+        self.diag_pub.publish(msg)
+
+    # -- shutdown --------------------------------------------------------------------------------
+
+    def publish_stop(self) -> None:
+        """Publish a zero Twist (used on shutdown)."""
+        self.cmd_pub.publish(twist_from_command(STOP_COMMAND))
+
+    def close(self) -> None:
+        """Close the audit file and detach the logging bridge."""
+        if self._audit_file is not None:
+            self.supervisor.audit.emit("end", self._now(), records=self.supervisor.audit.count)
+            self._audit_file.close()
+            self._audit_file = None
+        logging.getLogger("kachaka_lidar_control").removeHandler(self._bridge)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the node until SIGINT or SIGTERM; publish a zero Twist before exiting."""
+    ensure_isolated_env()
+    args = list(sys.argv if argv is None else argv)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def _handle(signum: int, frame: FrameType | None) -> None:
+        del signum, frame
+        stop.set()
+
+    signal.signal(signal.SIGINT, _handle)
+    signal.signal(signal.SIGTERM, _handle)
+    node = ControllerNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        node.get_logger().info("shutting down: publishing a zero Twist")
+        for _ in range(3):
+            node.publish_stop()
+            deadline = time.monotonic() + 0.05
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.01)
+        node.close()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
