@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from kachaka_lidar_control.config import ParamSpec, Validated, param, specs
@@ -100,3 +101,58 @@ def all_specs(groups: Sequence[ParamGroup]) -> Iterator[tuple[str, ParamSpec]]:
 def defaults(groups: Sequence[ParamGroup]) -> dict[str, Any]:
     """Every parameter's default, by full name."""
     return {name: spec.default for name, spec in all_specs(groups)}
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, str):
+        return f'"{value}"'
+    return str(value)
+
+
+def markdown_table(groups: Sequence[ParamGroup]) -> str:
+    """The parameter table of the README, generated from the specs (checked by a test)."""
+    rows = ["| parameter | default | range | description |", "|---|---|---|---|"]
+    for name, spec in all_specs(groups):
+        if spec.minimum is not None or spec.maximum is not None:
+            lo = "" if spec.minimum is None else _cell(spec.minimum)
+            hi = "" if spec.maximum is None else _cell(spec.maximum)
+            bounds = f"[{lo}, {hi}]"
+        elif spec.choices:
+            bounds = " / ".join(spec.choices)
+        else:
+            bounds = ""
+        notes = []
+        if spec.read_only:
+            notes.append("read-only")
+        if spec.assumption:
+            notes.append("assumed default")
+        suffix = f" ({', '.join(notes)})" if notes else ""
+        text = spec.description.replace("|", "\\|")
+        rows.append(f"| `{name}` | {_cell(spec.default)} | {bounds} | {text}{suffix} |")
+    return "\n".join(rows)
+
+
+def update_readme(path: str) -> bool:
+    """Rewrite the table between the README's markers; return True when it changed."""
+    readme = Path(path)
+    text = readme.read_text()
+    begin, end = "<!-- parameters:begin -->", "<!-- parameters:end -->"
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    new = f"{head}{begin}\n{markdown_table(controller_groups())}\n{end}{tail}"
+    if new != text:
+        readme.write_text(new)
+    return new != text
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) == 3 and sys.argv[1] == "--readme":
+        update_readme(sys.argv[2])
+    else:
+        sys.stdout.write(markdown_table(controller_groups()) + "\n")
