@@ -1,15 +1,17 @@
-"""Estimation: scan validation, the reference sector distances, classification of each sector.
+"""Estimation: scan validation, REP 117 readings, filtered sector distances, classification.
 
-Pure Python + numpy; never imports ROS.
+Pure Python + numpy + filterpy; never imports ROS. Entry point: ``Estimator(geometry,
+filtering=FilterConfig())``; ``FilterConfig.reference()`` reproduces spec/policy.md's decisions.
 """
 
-from kachaka_lidar_control.estimation.config import GeometryConfig
+from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
 from kachaka_lidar_control.estimation.perception import (
     Estimator,
     Perception,
     SectorClass,
     SectorClasses,
     SectorCounts,
+    SectorSpeeds,
     perceive,
 )
 from kachaka_lidar_control.estimation.scan import MAX_RAYS, Scan, ScanRejection, validate_scan
@@ -18,6 +20,7 @@ from kachaka_lidar_control.estimation.sectors import SectorDistances, sector_min
 __all__ = [
     "MAX_RAYS",
     "Estimator",
+    "FilterConfig",
     "GeometryConfig",
     "Perception",
     "Scan",
@@ -26,6 +29,7 @@ __all__ = [
     "SectorClasses",
     "SectorCounts",
     "SectorDistances",
+    "SectorSpeeds",
     "perceive",
     "sector_minima",
     "validate_scan",

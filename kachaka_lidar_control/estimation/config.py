@@ -1,4 +1,13 @@
-"""Configuration of scan processing (ROS parameters at the top level and under ``estimation.``)."""
+"""Configuration of scan processing (ROS parameters at the top level and under ``estimation.``).
+
+:class:`GeometryConfig` says where the laser is and how the sectors are cut (top-level
+parameters). :class:`FilterConfig` (parameters ``estimation.*``) says how readings are interpreted
+and smoothed: REP 117 semantics, the self-filter, the Kalman filter with its outlier gate, and the
+hysteresis around the threshold. ``FilterConfig.reference()`` is the reference mode: the decisions
+of spec/policy.md exactly, plus "blind is not clear".
+
+Units: metres, seconds, radians; ``gate`` is in standard deviations.
+"""
 
 from __future__ import annotations
 
@@ -28,3 +37,74 @@ class GeometryConfig(Validated):
         3, "a sector with fewer valid readings than this is UNKNOWN, never clear",
         minimum=1, maximum=1000,
     )
+
+
+@dataclass(frozen=True)
+class FilterConfig(Validated):
+    """How readings are interpreted, filtered and classified (ROS parameters ``estimation.*``).
+
+    ``enabled = False`` and ``hysteresis = 0`` together are the reference mode (see
+    :meth:`reference`): sector distances are the policy's per-ray minima and the classes use the
+    policy's strict comparisons on them, with only "too few valid readings is UNKNOWN" added.
+    """
+
+    enabled: bool = param(
+        True,
+        "robust estimation: REP 117 readings (too-close readings are obstacles), self-filter, "
+        "Kalman filter with outlier gate; false = the reference policy's per-ray minima",
+    )
+    kalman: bool = param(
+        True, "smooth the sector distances with the Kalman filter (only when enabled)",
+    )
+    hysteresis: float = param(
+        0.05,
+        "a sector that is not CLEAR becomes CLEAR only beyond threshold + hysteresis [m]; "
+        "0 disables it",
+        unit="m", minimum=0.0, maximum=1.0,
+    )
+    noise: float = param(
+        0.02, "standard deviation of a sector distance measurement [m] (assumed)",
+        unit="m", minimum=0.001, maximum=1.0, assumption=True,
+    )
+    accel_noise: float = param(
+        1.0,
+        "standard deviation of the rate of change of a sector's closing speed [m/s^2] "
+        "(Kalman process noise)",
+        unit="m/s^2", minimum=0.01, maximum=100.0, assumption=True,
+    )
+    gate: float = param(
+        3.0,
+        "a measurement further than this many standard deviations from the prediction is an "
+        "outlier and is not fused (it can still block: see docs/estimation.md)",
+        minimum=1.0, maximum=100.0,
+    )
+    gate_persistence: int = param(
+        2,
+        "after this many consecutive gated measurements of a sector its filter restarts at the "
+        "measurement (a real change, not a spike)",
+        minimum=1, maximum=100,
+    )
+    self_filter_margin: float = param(
+        0.02,
+        "points within this distance of the robot's footprint, behind its front edge, are the "
+        "robot's own body and are dropped [m]",
+        unit="m", minimum=0.0, maximum=0.5, assumption=True,
+    )
+    nominal_period: float = param(
+        0.1, "scan period [s] assumed when two stamps do not give a usable interval",
+        unit="s", minimum=0.001, maximum=10.0, assumption=True,
+    )
+    max_gap: float = param(
+        1.0, "a gap between scans longer than this [s] restarts the filters",
+        unit="s", minimum=0.01, maximum=60.0,
+    )
+
+    @staticmethod
+    def reference() -> FilterConfig:
+        """The reference mode: policy.md's decisions exactly (plus "blind is not clear")."""
+        return FilterConfig(enabled=False, hysteresis=0.0)
+
+    @property
+    def is_reference(self) -> bool:
+        """True when classification follows policy.md exactly (filtering and hysteresis off)."""
+        return not self.enabled and self.hysteresis == 0.0

@@ -1,31 +1,47 @@
 """From a validated scan to what the supervisor needs: sector distances, counts and classes.
 
 The classification of each sector is finite (CLEAR, BLOCKED, UNKNOWN) with the policy's strict
-comparisons: the front is CLEAR only when its distance is strictly greater than the threshold; a
-side is BLOCKED only when its distance is strictly below it. A sector with fewer than
-``min_valid_rays`` valid readings is UNKNOWN, and UNKNOWN never counts as clear ("blind is not
-clear"). A valid reading is a finite one within ``[range_min, range_max]``, other than ``0.0``.
+comparisons on the distance it reports (:attr:`Perception.sectors`):
 
-Obstacle points are returned in the robot frame for the safety filter and the planners.
+* a sector with fewer than ``min_valid_rays`` valid readings is UNKNOWN, and UNKNOWN never counts as
+  clear ("blind is not clear");
+* the front is CLEAR only when ``sectors.front > threshold``; with hysteresis ``h`` a front that was
+  not CLEAR on the previous scan needs ``sectors.front > threshold + h``;
+* a side is BLOCKED when ``sectors.<side> < threshold``; with hysteresis a side that was not CLEAR
+  needs ``sectors.<side> >= threshold + h`` to become CLEAR.
+
+So, in every mode: ``classes.front is CLEAR`` implies ``counts.front >= min_valid_rays`` and
+``sectors.front > threshold``, and a CLEAR side implies ``sectors.<side> >= threshold``.
+
+Which distance ``sectors`` is depends on :class:`FilterConfig` (docs/estimation.md): the reference
+minima in reference mode, the REP 117 minima without Kalman smoothing, and
+``max(0, min(estimate, measured + noise))`` with it. Obstacle points in the robot frame (for the
+safety filter and the planners) always follow REP 117 with the self-filter.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 import numpy.typing as npt
 
-from kachaka_lidar_control.estimation.config import GeometryConfig
-from kachaka_lidar_control.estimation.scan import Scan
-from kachaka_lidar_control.estimation.sectors import (
-    SectorDistances,
-    kept_mask,
-    ray_bearings,
-    sector_masks,
-    sector_minima,
+from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
+from kachaka_lidar_control.estimation.filtering import SectorFilter
+from kachaka_lidar_control.estimation.readings import (
+    RayGeometry,
+    Readings,
+    geometry_key,
+    reference_readings,
+    rep117_readings,
 )
+from kachaka_lidar_control.estimation.scan import Scan, validate_scan
+from kachaka_lidar_control.estimation.sectors import SectorDistances
+from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, Footprint
+
+_LOG = logging.getLogger(__name__)
 
 
 class SectorClass(str, Enum):
@@ -55,17 +71,37 @@ class SectorClasses:
 
 
 @dataclass(frozen=True)
+class SectorSpeeds:
+    """Closing speed of each sector [m/s]: positive when its obstacle is getting closer."""
+
+    front: float = 0.0
+    right: float = 0.0
+    left: float = 0.0
+
+
+_EMPTY_POINTS = np.zeros((0, 2))
+_EMPTY_POINTS.setflags(write=False)
+
+
+@dataclass(frozen=True)
 class Perception:
     """Everything the supervisor derives from one valid scan.
 
     Attributes:
-        sectors: the distances [m] the classification used.
+        sectors: the distances [m] the classification used (see the module docstring).
         raw: the reference policy's sector minima [m] of this scan.
         counts: valid readings per sector.
         classes: CLEAR / BLOCKED / UNKNOWN per sector.
-        points: ``(N, 2)`` valid obstacle points in the robot frame [m].
+        points: ``(N, 2)`` obstacle points in the robot frame [m]: REP 117 readings (too-close
+            readings at ``range_min`` on their ray), the robot's own body filtered out.
         stamp: the scan's stamp [s].
         threshold: the threshold [m] the classes were computed against.
+        measured: this scan's sector minima [m] under the active reading semantics, before
+            filtering (equal to ``raw`` in reference mode).
+        closing_speed: estimated closing speed per sector [m/s] (zero without Kalman filtering).
+        gated: sectors whose measurement this scan was rejected as an outlier (front, right, left).
+        self_filtered: readings dropped as the robot's own body.
+        too_close: readings below ``range_min`` (or -inf) kept as obstacles at ``range_min``.
     """
 
     sectors: SectorDistances
@@ -75,50 +111,123 @@ class Perception:
     points: npt.NDArray[np.float64] = field(repr=False)
     stamp: float
     threshold: float
+    measured: SectorDistances | None = None
+    closing_speed: SectorSpeeds = SectorSpeeds()
+    gated: tuple[bool, bool, bool] = (False, False, False)
+    self_filtered: int = 0
+    too_close: int = 0
 
 
-def classify_front(distance: float, count: int, threshold: float, min_valid: int) -> SectorClass:
-    """CLEAR only when enough readings say the front is farther than the threshold."""
-    if count < min_valid:
-        return SectorClass.UNKNOWN
-    return SectorClass.CLEAR if distance > threshold else SectorClass.BLOCKED
+def classify_front(
+    distance: float, count: int, threshold: float, min_valid: int, enter_margin: float = 0.0
+) -> SectorClass:
+    """CLEAR only when enough readings say the front is farther than the threshold.
 
-
-def classify_side(distance: float, count: int, threshold: float, min_valid: int) -> SectorClass:
-    """BLOCKED when a side reading is below the threshold; UNKNOWN when too few readings."""
-    if count < min_valid:
-        return SectorClass.UNKNOWN
-    return SectorClass.BLOCKED if distance < threshold else SectorClass.CLEAR
-
-
-def perceive(scan: Scan, geometry: GeometryConfig, threshold: float) -> Perception:
-    """Compute the reference sector minima, valid counts, classes and robot-frame points.
-
-    ``scan`` must have passed ``validate_scan``.
+    Args:
+        distance: the front distance [m].
+        count: valid front readings.
+        threshold: the policy threshold [m].
+        min_valid: fewest valid readings for a known sector.
+        enter_margin: extra distance [m] needed to become CLEAR (hysteresis; 0 when the front
+            was CLEAR on the previous scan).
     """
-    r = scan.ranges
-    raw = sector_minima(
-        r, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max,
-        laser_yaw=geometry.laser_yaw, front_half_angle=geometry.front_half_angle,
+    if count < min_valid:
+        return SectorClass.UNKNOWN
+    return SectorClass.CLEAR if distance > threshold + enter_margin else SectorClass.BLOCKED
+
+
+def classify_side(
+    distance: float, count: int, threshold: float, min_valid: int, enter_margin: float = 0.0
+) -> SectorClass:
+    """BLOCKED when a side reading is below the threshold; UNKNOWN when too few readings.
+
+    ``enter_margin`` [m] is the hysteresis: a side that was not CLEAR needs
+    ``distance >= threshold + enter_margin`` to become CLEAR.
+    """
+    if count < min_valid:
+        return SectorClass.UNKNOWN
+    return SectorClass.BLOCKED if distance < threshold + enter_margin else SectorClass.CLEAR
+
+
+def _distances(values: tuple[float, float, float]) -> SectorDistances:
+    return SectorDistances(values[0], values[1], values[2])
+
+
+class _Processor:
+    """The stateless per-scan part, with the ray geometry cached between scans."""
+
+    def __init__(self, geometry: GeometryConfig, filtering: FilterConfig, footprint: Footprint):
+        self.geometry = geometry
+        self.filtering = filtering
+        self.footprint = footprint
+        self._rays: RayGeometry | None = None
+
+    def rays(self, scan: Scan) -> RayGeometry:
+        g = self.geometry
+        key = geometry_key(
+            scan.ranges.size, scan.angle_min, scan.angle_increment, g.laser_yaw,
+            g.front_half_angle, g.laser_x,
+        )
+        if self._rays is None or self._rays.key != key:
+            self._rays = RayGeometry.build(key)
+        return self._rays
+
+    def read(self, scan: Scan) -> tuple[Readings, Readings, npt.NDArray[np.float64], int, int]:
+        """Reference readings, active readings, points, self-filtered and too-close counts."""
+        rays = self.rays(scan)
+        ref = reference_readings(scan.ranges, scan.range_min, scan.range_max, rays)
+        rep = rep117_readings(
+            scan.ranges, scan.range_min, scan.range_max, rays, self.footprint,
+            self.filtering.self_filter_margin,
+        )
+        active = rep.readings if self.filtering.enabled else ref
+        return ref, active, rep.points, rep.self_filtered, rep.too_close
+
+
+def _classes(
+    distances: SectorDistances,
+    counts: SectorCounts,
+    threshold: float,
+    min_valid: int,
+    margins: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> SectorClasses:
+    return SectorClasses(
+        classify_front(distances.front, counts.front, threshold, min_valid, margins[0]),
+        classify_side(distances.right, counts.right, threshold, min_valid, margins[1]),
+        classify_side(distances.left, counts.left, threshold, min_valid, margins[2]),
     )
-    phi = ray_bearings(r.size, scan.angle_min, scan.angle_increment, geometry.laser_yaw)
-    with np.errstate(invalid="ignore"):
-        valid = kept_mask(r, scan.range_min) & np.isfinite(r) & (r <= scan.range_max)
-    front, right, left = sector_masks(phi, geometry.front_half_angle)
-    counts = SectorCounts(
-        int(np.count_nonzero(valid & front)),
-        int(np.count_nonzero(valid & right)),
-        int(np.count_nonzero(valid & left)),
+
+
+def perceive(
+    scan: Scan,
+    geometry: GeometryConfig,
+    threshold: float,
+    *,
+    filtering: FilterConfig | None = None,
+    footprint: Footprint = KACHAKA_FOOTPRINT,
+) -> Perception:
+    """Classify one validated scan on its own (no filter state, no hysteresis).
+
+    Args:
+        scan: a scan that passed ``validate_scan``.
+        geometry: laser pose and sector cut.
+        threshold: the policy threshold [m].
+        filtering: reading semantics (``enabled``) and self-filter margin; the Kalman filter and
+            the hysteresis need history and are ignored here. Default: the reference mode.
+        footprint: the robot's body for the self-filter.
+
+    Returns:
+        The scan's perception; ``sectors`` are the active semantics' minima.
+    """
+    cfg = filtering if filtering is not None else FilterConfig.reference()
+    ref, active, points, n_self, n_close = _Processor(geometry, cfg, footprint).read(scan)
+    counts = SectorCounts(*active.counts)
+    sectors = _distances(active.minima)
+    classes = _classes(sectors, counts, threshold, geometry.min_valid_rays)
+    return Perception(
+        sectors, _distances(ref.minima), counts, classes, points, scan.stamp, threshold,
+        measured=sectors, self_filtered=n_self, too_close=n_close,
     )
-    n = geometry.min_valid_rays
-    classes = SectorClasses(
-        classify_front(raw.front, counts.front, threshold, n),
-        classify_side(raw.right, counts.right, threshold, n),
-        classify_side(raw.left, counts.left, threshold, n),
-    )
-    rv, pv = r[valid], phi[valid]
-    points = np.column_stack((geometry.laser_x + rv * np.cos(pv), rv * np.sin(pv)))
-    return Perception(raw, raw, counts, classes, points, scan.stamp, threshold)
 
 
 def front_is_clear(perception: Perception) -> bool:
@@ -126,19 +235,89 @@ def front_is_clear(perception: Perception) -> bool:
     return perception.classes.front is SectorClass.CLEAR
 
 
+def blind_perception(scan: Scan, threshold: float) -> Perception:
+    """An all-UNKNOWN perception, for a scan that should never have reached estimation."""
+    unknown = SectorClass.UNKNOWN
+    none = SectorDistances(0.0, 0.0, 0.0)
+    return Perception(
+        none, none, SectorCounts(0, 0, 0), SectorClasses(unknown, unknown, unknown), _EMPTY_POINTS,
+        scan.stamp if isinstance(scan.stamp, float) else 0.0, threshold, measured=none,
+    )
+
+
 class Estimator:
     """Stateful scan processing: the supervisor's single entry point into estimation.
 
-    Holds whatever must persist between scans (filters, hysteresis); ``reset`` forgets it, for
+    Holds what persists between scans (the ray-geometry cache, the sector Kalman filter, the
+    previous classes for the hysteresis); :meth:`reset` forgets the filter and hysteresis, for
     example after the watchdog declared the scans stale.
+
+    Args:
+        geometry: laser pose and sector cut.
+        filtering: reading semantics, Kalman filter, gate and hysteresis (``estimation.*``);
+            ``FilterConfig.reference()`` gives policy.md's decisions exactly.
+        footprint: the robot's body for the self-filter (default: the Kachaka's collision box).
     """
 
-    def __init__(self, geometry: GeometryConfig) -> None:
+    def __init__(
+        self,
+        geometry: GeometryConfig,
+        *,
+        filtering: FilterConfig | None = None,
+        footprint: Footprint = KACHAKA_FOOTPRINT,
+    ) -> None:
         self.geometry = geometry
+        self.filtering = filtering if filtering is not None else FilterConfig()
+        self.footprint = footprint
+        self._processor = _Processor(geometry, self.filtering, footprint)
+        self._filter = SectorFilter(self.filtering)
+        self._previous: SectorClasses | None = None
 
     def update(self, scan: Scan, threshold: float) -> Perception:
-        """Process one validated scan against the supervisor's threshold [m]."""
-        return perceive(scan, self.geometry, threshold)
+        """Process one validated scan against the supervisor's threshold [m].
+
+        A scan that fails ``validate_scan`` (the caller should not pass one) gives an all-UNKNOWN
+        perception and leaves the history untouched; nothing raises.
+        """
+        if validate_scan(scan) is not None:
+            _LOG.warning("Estimator.update got an invalid scan: treating it as blind")
+            return blind_perception(scan, threshold)
+        cfg = self.filtering
+        ref, active, points, n_self, n_close = self._processor.read(scan)
+        counts = SectorCounts(*active.counts)
+        measured = _distances(active.minima)
+        usable = np.array(active.counts) >= self.geometry.min_valid_rays
+        speeds = SectorSpeeds()
+        gated = (False, False, False)
+        sectors = measured
+        if cfg.enabled and cfg.kalman:
+            step = self._filter.step(np.array(active.minima), usable, scan.stamp)
+            sectors = _distances(step.reported)
+            speeds = SectorSpeeds(*step.closing_speed)
+            gated = step.gated
+        classes = _classes(sectors, counts, threshold, self.geometry.min_valid_rays,
+                           self._margins())
+        self._previous = classes
+        return Perception(
+            sectors, _distances(ref.minima), counts, classes, points, scan.stamp, threshold,
+            measured=measured, closing_speed=speeds, gated=gated, self_filtered=n_self,
+            too_close=n_close,
+        )
+
+    def _margins(self) -> tuple[float, float, float]:
+        """Hysteresis margin per sector: none for a sector that was CLEAR on the last scan."""
+        h = self.filtering.hysteresis
+        prev = self._previous
+        if prev is None:
+            return (h, h, h)
+        clear = SectorClass.CLEAR
+        return (
+            0.0 if prev.front is clear else h,
+            0.0 if prev.right is clear else h,
+            0.0 if prev.left is clear else h,
+        )
 
     def reset(self) -> None:
-        """Forget the history (nothing to forget without filtering)."""
+        """Forget the filter state and the hysteresis (the next scan is judged on its own)."""
+        self._filter.reset()
+        self._previous = None
