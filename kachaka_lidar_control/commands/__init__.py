@@ -1,1 +1,1 @@
-"""Subcommands of the `kachaka-lidar` command line (one module per name in cli.COMMANDS)."""
+"""Sub-commands of ``kachaka-lidar``: one module each, with ``add_parser(subparsers)``."""
