@@ -14,27 +14,25 @@ from hypothesis import strategies as st
 
 from kachaka_lidar_control.commands import audit as audit_cmd
 from kachaka_lidar_control.data.audit_file import (
-    GENESIS_HASH,
+    JsonlAuditSink,
     Problem,
+    body_hash,
     parse_lines,
-    record_hash,
     summarize,
+    verify_file,
     verify_text,
 )
+from kachaka_lidar_control.supervisor import GENESIS_HASH, AuditTrail
 
 
 def _chain(events: list[tuple[float, str, dict[str, Any]]], *, close: bool = True) -> str:
-    """JSON Lines text of a hash-chained log (what the node writes), with a closing record."""
-    lines, prev = [], GENESIS_HASH
+    """JSON Lines text of a log as the node writes it: the real AuditTrail, a closing record."""
+    lines: list[str] = []
+    trail = AuditTrail([lambda record: lines.append(record.to_json())])
+    for t, kind, fields in events:
+        trail.emit(kind, t, **fields)
     if close:
-        events = [*events, (events[-1][0] + 1.0 if events else 0.0, "end",
-                            {"records": len(events)})]
-    for seq, (t, kind, fields) in enumerate(events):
-        rec: dict[str, Any] = {"seq": seq, "time": t, "kind": kind, "fields": fields,
-                               "prev_hash": prev}
-        rec["hash"] = record_hash(rec)
-        prev = rec["hash"]
-        lines.append(json.dumps(rec, sort_keys=True, separators=(",", ":")))
+        trail.emit("end", events[-1][0] + 1.0 if events else 0.0, records=trail.count)
     return "\n".join(lines) + "\n"
 
 
@@ -46,9 +44,11 @@ def _transition(t: float, source: str, target: str, event: str) -> tuple[float, 
 
 EVENTS = [
     _transition(0.0, "STOP", "FORWARD", "path_clear"),
-    (1.0, "filter_intervention", {"reason": "footprint", "nominal": [0.2, 0.0]}),
+    (1.0, "filter_intervention", {"source": "qp", "reason": "footprint",
+                                  "nominal_linear": 0.2, "linear": 0.1}),
     _transition(2.0, "FORWARD", "ROTATE_LEFT", "obstacle_right"),
-    (2.5, "planner_fallback", {"planner": "vfh", "reason": "budget_overrun"}),
+    (2.5, "planner_fallback", {"previous": "vfh", "planner": "reactive",
+                               "cause": "vfh -> reactive: 12.0 ms > 10.0 ms budget"}),
     _transition(3.0, "ROTATE_LEFT", "FORWARD", "path_clear"),
     _transition(6.0, "FORWARD", "STOP", "scan_stale"),
 ]
@@ -56,11 +56,13 @@ GOOD = _chain(EVENTS)
 
 
 def test_hash_is_sha256_of_sorted_compact_json_without_hash() -> None:
-    rec = {"seq": 0, "time": 1.5, "kind": "transition", "fields": {"b": 1, "a": "x"},
+    rec = {"seq": 1, "time": 1.5, "kind": "transition", "b": 1, "a": "x",
            "prev_hash": GENESIS_HASH, "hash": "ignored"}
-    text = ('{"fields":{"a":"x","b":1},"kind":"transition","prev_hash":"' + GENESIS_HASH
-            + '","seq":0,"time":1.5}')
-    assert record_hash(rec) == hashlib.sha256(text.encode()).hexdigest()
+    text = ('{"a":"x","b":1,"kind":"transition","prev_hash":"' + GENESIS_HASH
+            + '","seq":1,"time":1.5}')
+    assert body_hash(rec) == hashlib.sha256(text.encode()).hexdigest()
+    (line,) = _chain([(1.5, "transition", {"b": 1, "a": "x"})], close=False).splitlines()
+    assert json.loads(line)["hash"] == hashlib.sha256(text.encode()).hexdigest()
 
 
 def test_intact_closed_log_verifies() -> None:
@@ -78,9 +80,9 @@ def _problems(text: str) -> set[Problem]:
 def _edit_field(text: str, line: int, key: str, value: Any, *, rehash: bool) -> str:
     lines = text.splitlines()
     rec = json.loads(lines[line])
-    rec["fields"][key] = value
+    rec[key] = value
     if rehash:
-        rec["hash"] = record_hash(rec)
+        rec["hash"] = body_hash(rec)
     lines[line] = json.dumps(rec, sort_keys=True, separators=(",", ":"))
     return "\n".join(lines) + "\n"
 
@@ -157,8 +159,8 @@ def test_summary_adds_up() -> None:
     assert summary.transitions == {"STOP -> FORWARD": 1, "FORWARD -> ROTATE_LEFT": 1,
                                    "ROTATE_LEFT -> FORWARD": 1, "FORWARD -> STOP": 1}
     assert summary.events == {"path_clear": 2, "obstacle_right": 1, "scan_stale": 1}
-    assert summary.filter_interventions == {"footprint": 1}
-    assert summary.fallbacks == {"vfh: budget_overrun": 1}
+    assert summary.filter_interventions == {"qp: footprint": 1}
+    assert summary.fallbacks == {"vfh -> reactive": 1}
     assert summary.final_state == "STOP"
     assert summary.kinds["end"] == 1
 
@@ -177,7 +179,7 @@ def test_cli_summary_and_verify(tmp_path: Path, capsys: pytest.CaptureFixture[st
     out = capsys.readouterr().out
     assert "chain: intact and closed" in out
     assert "FORWARD -> ROTATE_LEFT" in out
-    assert "vfh: budget_overrun" in out
+    assert "vfh -> reactive" in out
     report = json.loads((tmp_path / "s.json").read_text())
     assert report["verification"]["ok"] is True
     assert report["summary"]["time_in_state"]["FORWARD"] == pytest.approx(5.0)
@@ -193,3 +195,45 @@ def test_cli_summary_and_verify(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert _run("--verify", str(path)) == audit_cmd.EXIT_TRUNCATED
     assert _run("--verify", "--allow-open", str(path)) == audit_cmd.EXIT_OK
     assert _run("--verify", str(tmp_path / "missing.jsonl")) == audit_cmd.EXIT_UNREADABLE
+
+
+def test_appended_runs_are_separate_chains() -> None:
+    two_runs = GOOD + _chain(EVENTS[:2])
+    check = verify_text(two_runs)
+    assert check.ok
+    assert check.sessions == 2
+    summary = summarize(r for _, r in parse_lines(two_runs)[0])
+    assert summary.sessions == 2
+    # Run 2: FORWARD from 0 to its closing record at 2 s (the runs' times are not added across).
+    assert summary.time_in_state["FORWARD"] == pytest.approx(5.0 + 2.0)
+    # A run that died (no closing record) followed by a new run: truncation, not alteration.
+    died = "\n".join(GOOD.splitlines()[:-1]) + "\n" + _chain(EVENTS[:2])
+    check = verify_text(died)
+    assert check.truncated
+    assert not check.altered
+    assert check.sessions == 2
+    # Losing the head of the second run is an alteration.
+    lines = two_runs.splitlines()
+    headless = "\n".join(lines[: len(EVENTS) + 1] + lines[len(EVENTS) + 2:]) + "\n"
+    assert verify_text(headless).altered
+
+
+def test_hand_inserted_non_finite_number_is_refused() -> None:
+    lines = GOOD.splitlines()
+    lines[0] = lines[0].replace('"front":1.5', '"front":NaN')
+    assert Problem.BAD_RECORD in _problems("\n".join(lines) + "\n")
+
+
+def test_jsonl_sink_writes_a_file_that_verifies(tmp_path: Path) -> None:
+    path = tmp_path / "logs" / "audit.jsonl"
+    sink = JsonlAuditSink(path)
+    trail = AuditTrail([sink])
+    for t, kind, fields in EVENTS:
+        trail.emit(kind, t, **fields)
+    assert verify_file(path).truncated  # not closed yet: a live log
+    trail.emit("end", 9.0, records=trail.count)
+    sink.close()
+    trail.emit("transition", 10.0, source="STOP", target="FORWARD")  # after close: dropped
+    check = verify_file(path)
+    assert check.ok
+    assert check.records == len(EVENTS) + 1

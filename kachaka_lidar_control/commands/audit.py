@@ -51,7 +51,9 @@ def add_parser(subparsers: Any) -> None:
 
 def _status(check: Verification) -> str:
     if check.ok:
-        return f"intact and closed ({check.records} records, last hash {check.last_hash[:16]})"
+        runs = f", {check.sessions} runs" if check.sessions > 1 else ""
+        return (f"intact and closed ({check.records} records{runs}, "
+                f"last hash {check.last_hash[:16]})")
     if check.altered:
         return "ALTERED: records were edited, removed, inserted or moved"
     return "TRUNCATED: the chain is intact but the log ends early"
