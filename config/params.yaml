@@ -1,9 +1,22 @@
 # Parameters of the kachaka_lidar_control node, every one at its default.
 # GENERATED from the config dataclasses by `kachaka-lidar params --yaml`: do not edit;
-# copy it and change your copy. Use: ros2 run kachaka_lidar_control kachaka_lidar_control
-#   --ros-args --params-file params.yaml
+# copy it and change your copy. Use:
+#   ros2 run kachaka_lidar_control kachaka_lidar_control --ros-args --params-file FILE
+# "/**" matches the node under any namespace or name remapping.
 "/**":
   ros__parameters:
+    # sector distance [m] below which a sector counts as blocked (policy threshold) (range 0.05..10)
+    threshold: 1.0
+    # linear speed [m/s] in FORWARD (the reactive planner's cruise speed) (range 0..0.3)
+    forward_speed: 0.2
+    # yaw rate magnitude [rad/s] in ROTATE_LEFT and ROTATE_RIGHT (range 0..1.57)
+    turn_speed: 0.5
+    # no valid scan for this long [s] stops the robot (watchdog) (range 0.05..5)
+    scan_timeout: 0.5
+    # rate [Hz] at which the current command is republished and the watchdog checked; the Kachaka drops a command after 0.3 s, so at least 5 Hz (range 5..100; read-only)
+    control_rate: 10.0
+    # planner that commands in FORWARD (reactive = the reference policy)
+    planner: "reactive"
     # yaw of the laser frame in base_link [rad] (+pi/2 on the Kachaka) (range -3.14159..3.14159)
     laser_yaw: 1.5707963267948966
     # forward offset of the laser from base_link [m] (range -1..1)
@@ -12,6 +25,18 @@
     front_half_angle: 0.2617993877991494
     # a sector with fewer valid readings than this is UNKNOWN, never clear (range 1..1000)
     min_valid_rays: 3
+    # LaserScan input topic (the bridge's namespace may differ) (read-only)
+    scan_topic: "/kachaka/lidar/scan"
+    # Twist output topic (read-only)
+    cmd_vel_topic: "/kachaka/manual_control/cmd_vel"
+    # Odometry input, used to express goals in the robot frame (read-only)
+    odom_topic: "/kachaka/odometry/odometry"
+    # PoseStamped goal in the odometry frame (RViz's 2D Goal Pose) (read-only)
+    goal_topic: "/goal_pose"
+    # append every audit record to this JSON Lines file (empty: no file) (read-only)
+    audit_log: ""
+    # rate [Hz] of /diagnostics (range 0.1..10; read-only)
+    diagnostics_rate: 1.0
     safety:
       # forward speed limit [m/s]; 0.3 is the Kachaka's full scale, never exceeded (range 0..0.3)
       max_linear_speed: 0.3
