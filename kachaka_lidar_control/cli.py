@@ -12,7 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS: tuple[str, ...] = ("audit", "params")
+COMMANDS: tuple[str, ...] = ("audit", "params", "replay")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,183 @@
+"""``kachaka-lidar replay PATH``: run the supervisor offline over recorded scans.
+
+PATH is a ROS 2 bag (a bag directory, a ``.mcap`` or a ``.db3`` file; LaserScans on ``--topic``)
+or a CARMEN log (FLASER lines). Scans arrive at their recorded times and the supervisor is ticked
+at ``control_rate`` in between, as in the node. Each audit record is printed as the node logs it
+(``TRANSITION seq=1 t=... STOP -> FORWARD event=path_clear ...``), then a summary.
+
+A CARMEN log's readings are in the robot frame, so it is replayed with ``laser_yaw = 0`` and
+``laser_x = 0`` instead of the Kachaka's +pi/2 and 0.156 m. ``--period`` re-times the scans (a
+SLAM log keeps one scan every few seconds, and at recorded times the watchdog stops the robot
+between every two of them).
+
+Exit status: 0 done; 2 bad arguments, an unreadable recording or an invalid parameter file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from collections import Counter
+from collections.abc import Iterator
+from contextlib import ExitStack
+from pathlib import Path
+from typing import IO, Any
+
+from kachaka_lidar_control.commands.params import load_params_file
+from kachaka_lidar_control.data.audit_file import JsonlAuditSink, summarize
+from kachaka_lidar_control.data.bag import DEFAULT_SCAN_TOPIC, BagError
+from kachaka_lidar_control.data.replay import (
+    ScanRecord,
+    open_source,
+    replay,
+    retime,
+)
+from kachaka_lidar_control.parameters import controller_groups
+from kachaka_lidar_control.planners import UnknownPlannerError, default_registry
+from kachaka_lidar_control.supervisor import AuditRecord, AuditTrail, Supervisor
+
+EXIT_OK = 0
+EXIT_ERROR = 2
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register ``kachaka-lidar replay``."""
+    parser = subparsers.add_parser(
+        "replay", help="run the supervisor offline over a ROS 2 bag or a CARMEN log",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("path", type=Path, help="bag directory, .mcap, .db3, or CARMEN log")
+    parser.add_argument("--planner", help="planner in FORWARD (default: the parameters')")
+    parser.add_argument("--topic", default=DEFAULT_SCAN_TOPIC,
+                        help=f"LaserScan topic of a bag (default {DEFAULT_SCAN_TOPIC})")
+    parser.add_argument("--json", type=Path, metavar="FILE",
+                        help="write one JSON record per scan (JSON Lines) to FILE")
+    parser.add_argument("--audit", type=Path, metavar="FILE",
+                        help="write the audit records (JSON Lines, closed) to FILE")
+    parser.add_argument("--params-file", type=Path, metavar="FILE",
+                        help="a ROS 2 parameter file, read as the node reads it")
+    parser.add_argument("--period", type=float, metavar="S",
+                        help="re-time the scans to arrive every S seconds")
+    parser.add_argument("--no-ticks", action="store_true",
+                        help="decide on scans only, without the control-rate ticks in between")
+    parser.add_argument("--quiet", action="store_true", help="print the summary only")
+    parser.set_defaults(func=run)
+
+
+def _error(message: str) -> int:
+    print(f"kachaka-lidar replay: {message}", file=sys.stderr)
+    return EXIT_ERROR
+
+
+def _configs(args: argparse.Namespace) -> dict[str, Any]:
+    """The node's configs: defaults, then the parameter file, then ``--planner``."""
+    groups = controller_groups()
+    if args.params_file is None:
+        configs = {g.key: g.config_type() for g in groups}
+    else:
+        configs, unknown = load_params_file(args.params_file, groups)
+        for name in unknown:
+            print(f"note: {args.params_file}: parameter {name!r} is not the node's; ignored",
+                  file=sys.stderr)
+    if args.planner is not None:
+        known = default_registry().names()
+        if args.planner not in known:
+            raise UnknownPlannerError(args.planner, known)
+        configs["supervisor"] = dataclasses.replace(configs["supervisor"], planner=args.planner)
+    return configs
+
+
+def _summary(kind: str, records: list[ScanRecord], audit: list[AuditRecord],
+             supervisor: Supervisor) -> str:
+    lines = [f"replayed {len(records)} scans from a {kind}"]
+    if records:
+        span = records[-1].time - records[0].time
+        lines[0] += f" over {span:.3f} s (t = {records[0].time:.3f} .. {records[-1].time:.3f})"
+    states = Counter(r.state for r in records)
+    moving = sum(1 for r in records if r.linear != 0.0 or r.angular != 0.0)
+    lines.append("decisions per state (on scans): " + (", ".join(
+        f"{s} {n} ({100.0 * n / len(records):.1f} %)" for s, n in states.most_common()
+    ) or "none"))
+    if records:
+        lines.append(f"moving on {moving} of {len(records)} scans; "
+                     f"filter intervened on {sum(r.filter_intervened for r in records)}")
+    rejected = {k: v for k, v in supervisor.counters.items() if k.startswith("scan_rejected.")}
+    lines.append(f"valid scans {supervisor.counters['scans_valid']}"
+                 + (f"; rejected {dict(sorted(rejected.items()))}" if rejected else ""))
+    summary = summarize(json.loads(r.to_json()) for r in audit)
+    total = sum(summary.time_in_state.values())
+    if total > 0:
+        lines.append("time per state: " + ", ".join(
+            f"{s} {t:.2f} s ({100.0 * t / total:.1f} %)"
+            for s, t in sorted(summary.time_in_state.items(), key=lambda kv: -kv[1])))
+    lines.append("transitions: " + (", ".join(
+        f"{k} x{v}" for k, v in sorted(summary.transitions.items(), key=lambda kv: -kv[1])
+    ) or "none"))
+    lines.append("reasons: " + (", ".join(
+        f"{k} x{v}" for k, v in sorted(summary.events.items(), key=lambda kv: -kv[1])) or "none"))
+    if summary.fallbacks:
+        lines.append(f"planner fallbacks: {dict(summary.fallbacks)}")
+    if summary.filter_interventions:
+        lines.append(f"filter interventions: {dict(summary.filter_interventions)}")
+    lines.append(f"final state: {records[-1].state if records else 'none'}")
+    return "\n".join(lines) + "\n"
+
+
+def _write_records(handle: IO[str] | None, records: Iterator[ScanRecord],
+                   out: list[ScanRecord]) -> None:
+    for record in records:
+        out.append(record)
+        if handle is not None:
+            handle.write(json.dumps(record.to_dict(), allow_nan=False) + "\n")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Replay ``args.path``; see the module docstring for the options and exit status."""
+    try:
+        configs = _configs(args)
+        kind, scans, geometry = open_source(args.path, args.topic)
+        if args.period is not None:
+            scans = retime(scans, args.period)
+    except (OSError, ValueError, UnknownPlannerError) as exc:  # ConfigError is a ValueError
+        return _error(str(exc))
+    if geometry is not None:
+        if not args.quiet:
+            print(f"{args.path}: CARMEN log, robot-frame readings: laser_yaw=0.0 laser_x=0.0")
+        configs["geometry"] = geometry
+    audit: list[AuditRecord] = []
+    trail = AuditTrail([audit.append])
+    if not args.quiet:
+        trail.add_sink(lambda record: print(record.log_line()))
+    records: list[ScanRecord] = []
+    with ExitStack() as stack:
+        sink = None
+        if args.audit is not None:
+            args.audit.unlink(missing_ok=True)
+            sink = JsonlAuditSink(args.audit)
+            stack.callback(sink.close)
+            trail.add_sink(sink)
+        handle = None
+        if args.json is not None:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            handle = stack.enter_context(args.json.open("w", encoding="utf-8"))
+        supervisor = Supervisor(configs["supervisor"], geometry=configs["geometry"],
+                                limits=configs["limits"], audit=trail,
+                                planner_overrides=_planner_overrides(configs))
+        tick = None if args.no_ticks else 1.0 / configs["supervisor"].control_rate
+        try:
+            _write_records(handle, replay(supervisor, scans, tick_period=tick), records)
+        except (BagError, ValueError, OSError) as exc:
+            return _error(f"{args.path}: {exc} (after {len(records)} scans)")
+        if sink is not None:
+            end = records[-1].time if records else 0.0
+            trail.emit("end", end, records=trail.count)
+    sys.stdout.write(_summary(kind, records, audit, supervisor))
+    return EXIT_OK
+
+
+def _planner_overrides(configs: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    return {key.removeprefix("planner."): dict(config.__dict__)
+            for key, config in configs.items() if key.startswith("planner.")}
+
