@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from kachaka_lidar_control.config import ParamSpec, Validated, param, specs
-from kachaka_lidar_control.estimation.config import GeometryConfig
+from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
 from kachaka_lidar_control.planners import PlannerRegistry, default_registry
 from kachaka_lidar_control.safety.limits import Limits
 from kachaka_lidar_control.supervisor.config import SupervisorConfig
@@ -72,6 +72,7 @@ def controller_groups(registry: PlannerRegistry | None = None) -> list[ParamGrou
         ParamGroup("supervisor", "", SupervisorConfig),
         ParamGroup("geometry", "", GeometryConfig),
         ParamGroup("node", "", NodeConfig),
+        ParamGroup("estimation", "estimation.", FilterConfig),
         ParamGroup("limits", "safety.", Limits),
     ]
     registry = registry or default_registry()

@@ -47,9 +47,12 @@ def _start(tmp_path: Path, *ros_args: str, script: bool = False) -> NodeProcess:
     return NodeProcess(controller_argv(*ros_args, script=script), tmp_path / "node.log").start()
 
 
+REFERENCE_MODE = ("-p", "estimation.enabled:=false", "-p", "estimation.hysteresis:=0.0")
+
+
 @pytest.fixture
 def node(tmp_path: Path) -> Iterator[NodeProcess]:
-    proc = _start(tmp_path, "-p", f"audit_log:={tmp_path / 'audit.jsonl'}")
+    proc = _start(tmp_path, "-p", f"audit_log:={tmp_path / 'audit.jsonl'}", *REFERENCE_MODE)
     yield proc
     proc.stop()
 

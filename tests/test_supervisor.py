@@ -11,6 +11,7 @@ import pytest
 from statemachine.exceptions import TransitionNotAllowed
 
 from kachaka_lidar_control.estimation import Scan, SectorClass, SectorClasses
+from kachaka_lidar_control.estimation.config import FilterConfig
 from kachaka_lidar_control.planners import MotionBounds, PlannerEntry, default_registry
 from kachaka_lidar_control.supervisor import (
     GENESIS_HASH,
@@ -97,7 +98,7 @@ def _scan(front: float, right: float, left: float, n: int = 400) -> Scan:
 
 def test_pipeline_follows_the_policy_and_stops_when_stale() -> None:
     records = []
-    sup = Supervisor(audit=AuditTrail([records.append]))
+    sup = Supervisor(filtering=FilterConfig.reference(), audit=AuditTrail([records.append]))
     assert sup.on_tick(0.0).command == Command(0.0, 0.0)
     assert sup.on_scan(_scan(3, 3, 3), 0.1).command == Command(0.2, 0.0)
     assert sup.on_scan(_scan(0.5, 0.5, 3), 0.2).command == Command(0.0, 0.5)
@@ -121,11 +122,12 @@ def test_pipeline_follows_the_policy_and_stops_when_stale() -> None:
     ids=["zeros", "nan", "below-range-min"],
 )
 def test_blind_scan_never_moves(ranges: np.ndarray) -> None:
-    sup = Supervisor()
     scan = Scan.from_fields(ranges, -math.pi, 2 * math.pi / 400, 0.1, 10.0)
-    decision = sup.on_scan(scan, 0.0)
+    decision = Supervisor(filtering=FilterConfig.reference()).on_scan(scan, 0.0)
     assert decision.command == Command(0.0, 0.0)
     assert decision.state == "STOP"
+    # by default, readings below range_min are obstacles touching the body (REP 117): never forward
+    assert Supervisor().on_scan(scan, 0.0).state != "FORWARD"
 
 
 def test_front_without_valid_reading_never_forward() -> None:
@@ -150,7 +152,7 @@ def test_front_without_valid_reading_never_forward() -> None:
     ids=["empty", "nan-angle", "zero-increment", "negative-increment", "inverted", "inf-max"],
 )
 def test_invalid_scan_feeds_neither_watchdog_nor_policy(scan: Scan) -> None:
-    sup = Supervisor()
+    sup = Supervisor(filtering=FilterConfig.reference())
     sup.on_scan(_scan(3, 3, 3), 0.0)
     decision = sup.on_scan(scan, 0.3)
     assert decision.command == Command(0.2, 0.0)  # the last valid scan still holds

@@ -86,6 +86,7 @@ class ControllerNode(Node):
         self.supervisor = Supervisor(
             cfg["supervisor"],
             geometry=cfg["geometry"],
+            filtering=cfg["estimation"],
             limits=cfg["limits"],
             registry=self.registry,
             planner_overrides=self._planner_overrides(),
@@ -148,7 +149,8 @@ class ControllerNode(Node):
         now = self._now()
         old_planner = self.supervisor.planner_name
         self.supervisor.reconfigure(
-            cfg["supervisor"], geometry=cfg["geometry"], limits=cfg["limits"],
+            cfg["supervisor"], geometry=cfg["geometry"], filtering=cfg["estimation"],
+            limits=cfg["limits"],
             planner_overrides=self._planner_overrides(),
         )
         if cfg["supervisor"].planner != old_planner:

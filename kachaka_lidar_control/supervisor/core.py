@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from kachaka_lidar_control.estimation.config import GeometryConfig
+from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
 from kachaka_lidar_control.estimation.perception import Estimator, Perception
 from kachaka_lidar_control.estimation.scan import Scan, validate_scan
 from kachaka_lidar_control.planners import (
@@ -108,6 +108,7 @@ class Supervisor:
         config: SupervisorConfig | None = None,
         *,
         geometry: GeometryConfig | None = None,
+        filtering: FilterConfig | None = None,
         limits: Limits | None = None,
         estimator: Estimator | None = None,
         registry: PlannerRegistry | None = None,
@@ -119,7 +120,8 @@ class Supervisor:
         self.config = config or SupervisorConfig()
         self.geometry = geometry or GeometryConfig()
         self.limits = limits or Limits()
-        self.estimator = estimator or Estimator(self.geometry)
+        self.filtering = filtering or FilterConfig()
+        self.estimator = estimator or Estimator(self.geometry, filtering=self.filtering)
         self.registry = registry or default_registry()
         self.planner_overrides = dict(planner_overrides or {})
         self.command_filter: CommandFilter = command_filter or BoxFilter(self.limits)
@@ -180,6 +182,7 @@ class Supervisor:
         config: SupervisorConfig | None = None,
         *,
         geometry: GeometryConfig | None = None,
+        filtering: FilterConfig | None = None,
         limits: Limits | None = None,
         planner_overrides: Mapping[str, Mapping[str, Any]] | None = None,
     ) -> None:
@@ -187,9 +190,11 @@ class Supervisor:
         if config is not None:
             self.config = config
             self.watchdog.timeout = config.scan_timeout
-        if geometry is not None:
-            self.geometry = geometry
-            self.estimator.geometry = geometry
+        if geometry is not None or filtering is not None:
+            self.geometry = geometry or self.geometry
+            self.filtering = filtering or self.filtering
+            self.estimator = Estimator(self.geometry, filtering=self.filtering)
+            self._perception = None
         if limits is not None:
             self.limits = limits
             if isinstance(self.command_filter, BoxFilter):
