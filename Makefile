@@ -10,7 +10,9 @@ OUT ?= demo-output
 
 $(STAMP): pyproject.toml setup.py setup.cfg
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	@echo "installing the package and its dependencies into $(VENV) (log: $(VENV)/install.log)"
+	$(BIN)/python -m pip install --disable-pip-version-check -e '.[dev]' > $(VENV)/install.log 2>&1 \
+		|| { tail -n 50 $(VENV)/install.log; exit 1; }
 	touch $(STAMP)
 
 env: $(STAMP)

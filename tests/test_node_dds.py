@@ -231,3 +231,26 @@ def test_out_of_range_startup_value_is_refused_with_reason(
     finally:
         proc.stop()
     assert ParameterType.PARAMETER_DOUBLE == 3
+
+
+@pytest.mark.parametrize("front", [0.9, 0.5], ids=["front-0.9m", "obstacle-0.5m"])
+def test_default_mode_never_smooths_away_a_new_obstacle(
+    probe: Probe, tmp_path: Path, front: float
+) -> None:
+    """After a steady clear front, the first scan that shows an obstacle changes the decision."""
+    proc = _start(tmp_path)  # default estimation: Kalman filtering and hysteresis on
+    try:
+        assert probe.wait_for_controller(), proc.output()
+        probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=1.5)
+        assert probe.last_command() == pytest.approx((0.2, 0.0))
+        probe.transitions.clear()
+        one = make_scan(front, CLEAR, CLEAR)
+        one.header.stamp = probe.node.get_clock().now().to_msg()
+        probe.scan_pub.publish(one)  # exactly one scan: no second chance to react
+        assert probe.wait_for(lambda: len(probe.transitions) >= 1, 0.4), proc.output()
+    finally:
+        proc.stop()
+    (record,) = [r for r in decode(probe.transitions) if r["kind"] == "transition"][:1]
+    assert record["source"] == "FORWARD"
+    assert record["target"] == "STOP"
+    assert record["event"] == "front_blocked"  # not scan_stale: it was that scan

@@ -25,7 +25,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Sequence
+import traceback
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import FrameType
 from typing import IO, Any
@@ -50,7 +51,7 @@ from kachaka_lidar_control.ros.conversions import pose_from_msg, scan_from_msg, 
 from kachaka_lidar_control.ros.isolation import ensure_isolated_env
 from kachaka_lidar_control.ros.params import ConfigBinder, logger_bridge
 from kachaka_lidar_control.supervisor import AuditRecord, AuditTrail, Supervisor
-from kachaka_lidar_control.types import STOP_COMMAND, Pose2D
+from kachaka_lidar_control.types import STOP_COMMAND, Command, Pose2D
 
 NODE_NAME = "kachaka_lidar_control"
 SCAN_QOS = QoSProfile(
@@ -170,14 +171,24 @@ class ControllerNode(Node):
         except Exception as exc:  # conversion of arbitrary fields must not kill the node
             self.get_logger().warning(f"scan could not be converted: {exc}")
             self.supervisor.counters["scan_rejected.conversion_error"] += 1
-            decision = self.supervisor.on_tick(self._now())
-        else:
-            decision = self.supervisor.on_scan(scan, self._now())
-        self.cmd_pub.publish(twist_from_command(decision.command))
+            self._on_tick()
+            return
+        self._publish(lambda now: self.supervisor.on_scan(scan, now).command)
 
     def _on_tick(self) -> None:
-        decision = self.supervisor.on_tick(self._now())
-        self.cmd_pub.publish(twist_from_command(decision.command))
+        self._publish(lambda now: self.supervisor.on_tick(now).command)
+
+    def _publish(self, decide: Callable[[float], Command]) -> None:
+        """Publish the decision, or a stop if deciding failed: no exception leaves a callback."""
+        try:
+            command = decide(self._now())
+        except Exception:
+            self.supervisor.counters["supervisor_errors"] += 1
+            self.get_logger().error(
+                "supervisor failed on this input; publishing a stop:\n" + traceback.format_exc()
+            )
+            command = STOP_COMMAND
+        self.cmd_pub.publish(twist_from_command(command))
 
     def _on_odom(self, msg: Odometry) -> None:
         self._pose = pose_from_msg(msg.pose.pose)
