@@ -37,6 +37,27 @@
     audit_log: ""
     # rate [Hz] of /diagnostics (range 0.1..10; read-only)
     diagnostics_rate: 1.0
+    estimation:
+      # robust estimation: REP 117 readings (too-close readings are obstacles), self-filter, Kalman filter with outlier gate; false = the reference policy's per-ray minima
+      enabled: true
+      # smooth the sector distances with the Kalman filter (only when enabled)
+      kalman: true
+      # a sector that is not CLEAR becomes CLEAR only beyond threshold + hysteresis [m]; 0 disables it (range 0..1)
+      hysteresis: 0.05
+      # standard deviation of a sector distance measurement [m] (assumed) (range 0.001..1; default assumed)
+      noise: 0.02
+      # standard deviation of the rate of change of a sector's closing speed [m/s^2] (Kalman process noise) (range 0.01..100; default assumed)
+      accel_noise: 1.0
+      # a measurement further than this many standard deviations from the prediction is an outlier and is not fused (it can still block: see docs/estimation.md) (range 1..100)
+      gate: 3.0
+      # after this many consecutive gated measurements of a sector its filter restarts at the measurement (a real change, not a spike) (range 1..100)
+      gate_persistence: 2
+      # points within this distance of the robot's footprint, behind its front edge, are the robot's own body and are dropped [m] (range 0..0.5; default assumed)
+      self_filter_margin: 0.02
+      # scan period [s] assumed when two stamps do not give a usable interval (range 0.001..10; default assumed)
+      nominal_period: 0.1
+      # a gap between scans longer than this [s] restarts the filters (range 0.01..60)
+      max_gap: 1.0
     safety:
       # forward speed limit [m/s]; 0.3 is the Kachaka's full scale, never exceeded (range 0..0.3)
       max_linear_speed: 0.3

@@ -162,9 +162,10 @@ def run(args: argparse.Namespace) -> int:
         if args.json is not None:
             args.json.parent.mkdir(parents=True, exist_ok=True)
             handle = stack.enter_context(args.json.open("w", encoding="utf-8"))
+        # Built as the controller node builds it, from the same parameter groups.
         supervisor = Supervisor(configs["supervisor"], geometry=configs["geometry"],
-                                limits=configs["limits"], audit=trail,
-                                planner_overrides=_planner_overrides(configs))
+                                filtering=configs["estimation"], limits=configs["limits"],
+                                audit=trail, planner_overrides=_planner_overrides(configs))
         tick = None if args.no_ticks else 1.0 / configs["supervisor"].control_rate
         try:
             _write_records(handle, replay(supervisor, scans, tick_period=tick), records)
