@@ -89,6 +89,7 @@ def test_file_is_a_ros2_profile_mcap_with_summary(tmp_path: Path) -> None:
 
 def test_rclpy_messages_are_recorded_unchanged(tmp_path: Path) -> None:
     from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
     from sensor_msgs.msg import LaserScan
 
     msg = LaserScan()
@@ -97,14 +98,21 @@ def test_rclpy_messages_are_recorded_unchanged(tmp_path: Path) -> None:
     msg.ranges = [1.0, 0.0, 2.0]
     twist = Twist()
     twist.linear.x = 0.15
+    odom = Odometry()  # its covariances are numpy arrays in rclpy
+    odom.pose.covariance[0] = 0.5
+    odom.twist.twist.angular.z = -0.25
     path = tmp_path / "run.mcap"
     with McapRecorder(path) as rec:
         rec.write(SCAN, "sensor_msgs/msg/LaserScan", msg, 3_000_000_000)
         rec.write(CMD, "geometry_msgs/msg/Twist", twist, 3_000_000_001)
+        rec.write(ODOM, "nav_msgs/msg/Odometry", odom, 3_000_000_002)
     (scan,) = list(read_bag_scans(path))
     assert list(scan.scan.ranges) == [1.0, 0.0, 2.0]
     assert scan.scan.stamp == 3.0
-    assert _read_all(path)[1][3].linear.x == pytest.approx(0.15)  # type: ignore[attr-defined]
+    got = _read_all(path)
+    assert got[1][3].linear.x == pytest.approx(0.15)  # type: ignore[attr-defined]
+    assert got[2][3].pose.covariance[0] == 0.5  # type: ignore[attr-defined]
+    assert got[2][3].twist.twist.angular.z == -0.25  # type: ignore[attr-defined]
 
 
 def test_bad_writes_are_refused_clearly(tmp_path: Path) -> None:

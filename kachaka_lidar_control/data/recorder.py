@@ -3,9 +3,9 @@
 :class:`McapRecorder` writes CDR-encoded messages with ``ros2msg`` schemas (the ``ros2`` MCAP
 profile, as ``ros2 bag record -s mcap`` writes them) through ``mcap-ros2-support``. A message is a
 ``dict`` of fields or any object with the fields as attributes, so the demo can pass the rclpy
-messages it receives over DDS unchanged, and core code can pass the dicts the ``*_message``
-helpers below build from core types. Message definitions come from the ``rosbags`` ROS 2 Jazzy
-type store, so no ROS installation is needed.
+messages it receives over DDS unchanged (:func:`plain` turns them into dicts and lists), and core
+code can pass the dicts the ``*_message`` helpers below build from core types. Message
+definitions come from the ``rosbags`` ROS 2 Jazzy type store, so no ROS installation is needed.
 
 Invariants: every message is written with the log time the caller gives [ns] (the recorder reads
 no clock); one schema per type and one channel per topic; a topic keeps the type it was first
@@ -15,6 +15,7 @@ is a complete MCAP file with a summary section.
 
 from __future__ import annotations
 
+import array
 import math
 import threading
 from collections.abc import Mapping
@@ -22,6 +23,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
+import numpy as np
 from mcap.well_known import SchemaEncoding
 from mcap_ros2.writer import Schema
 from mcap_ros2.writer import Writer as Ros2Writer
@@ -43,6 +45,27 @@ def normalize_type(name: str) -> str:
     if len(parts) == 3 and parts[1] == "msg":
         return name
     raise RecorderError(f"{name!r} is not a ROS 2 message type name (pkg/msg/Type)")
+
+
+def plain(value: Any) -> Any:
+    """A message as dicts, lists and scalars, whatever it came as.
+
+    mcap-ros2-support's encoder takes dicts or attribute objects but refuses numpy arrays, which
+    rclpy uses for fixed-size numeric fields (``Odometry.pose.covariance``). A ROS message object
+    is recognised by its ``get_fields_and_field_types`` method (no ROS import here).
+    """
+    if isinstance(value, Mapping):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, (np.ndarray, array.array)):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    fields = getattr(value, "get_fields_and_field_types", None)
+    if callable(fields):
+        return {name: plain(getattr(value, name)) for name in fields()}
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 class McapRecorder:
@@ -104,8 +127,8 @@ class McapRecorder:
                 raise RecorderError(f"topic {topic!r} was recorded as {known}, not {msgtype}")
             schema = self._schema(msgtype)
             try:
-                self._writer.write_message(topic, schema, message, log_time=int(time_ns),
-                                           publish_time=int(time_ns))
+                self._writer.write_message(topic, schema, plain(message),
+                                           log_time=int(time_ns), publish_time=int(time_ns))
             except (TypeError, ValueError, AttributeError, KeyError) as exc:
                 raise RecorderError(f"{topic}: message does not fit {msgtype}: {exc}") from exc
             self._counts[topic] = self._counts.get(topic, 0) + 1
