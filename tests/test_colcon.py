@@ -1,19 +1,28 @@
-"""The package builds with colcon and installs where ``ros2 run`` looks.
+"""The package builds with colcon and installs where ``ros2 run`` looks, and what it installs runs.
 
 ``ros2 run PKG EXE`` finds PKG's prefix in the ament index and executes ``PREFIX/lib/PKG/EXE``;
 the test does exactly that lookup after sourcing the workspace's ``install/setup.bash`` in a bash
-subprocess, for a plain and a ``--symlink-install`` build of a copy of this source tree.
+subprocess, for a plain and a ``--symlink-install`` build of a copy of this source tree, then
+starts both installed executables that way and checks they talk over (isolated) DDS: the
+simulator's scans reach the controller, whose commands drive.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from rclpy.context import Context
+from sensor_msgs.msg import LaserScan
+
+from tests.dds import SCAN_QOS, Probe, new_context, shutdown_context
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "kachaka_lidar_control"
@@ -97,3 +106,68 @@ def test_installed_package_is_importable_with_its_data(workspace: Path) -> None:
     # Installed (or, with --symlink-install, symlinked) copy: never the tree the tests run from.
     assert ROOT not in module.parents
     assert workspace in module.parents
+
+
+# What `ros2 run kachaka_lidar_control EXE` does, in a shell that sourced the workspace.
+ROS2_RUN = (
+    "source install/setup.bash && prefix=$({python} -c 'from ament_index_python.packages import "
+    'get_package_prefix; print(get_package_prefix("{package}"))\') && '
+    'exec "$prefix/lib/{package}/{exe}" --ros-args {args}'
+)
+
+
+def _ros2_run(workspace: Path, exe: str, log: Path, *args: str) -> subprocess.Popen[bytes]:
+    # The session's DDS isolation (conftest.py: LOCALHOST, own domain) passes on; the source tree
+    # does not (no PYTHONPATH), so the installed package is what runs.
+    env = {k: v for k, v in os.environ.items() if k not in ("AMENT_PREFIX_PATH", "PYTHONPATH")}
+    env["PYTHONUNBUFFERED"] = "1"
+    script = ROS2_RUN.format(python=sys.executable, package=PACKAGE, exe=exe, args=" ".join(args))
+    with log.open("wb") as handle:
+        return subprocess.Popen(["bash", "-c", script], cwd=workspace, env=env,
+                                stdout=handle, stderr=subprocess.STDOUT)
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+    return int(proc.returncode)
+
+
+@pytest.fixture(scope="module")
+def context() -> Iterator[Context]:
+    ctx = new_context()
+    yield ctx
+    shutdown_context(ctx)
+
+
+@pytest.mark.slow
+@pytest.mark.dds
+def test_installed_executables_talk_over_dds(
+    workspace: Path, context: Context, tmp_path: Path
+) -> None:
+    probe = Probe(context, name="colcon_probe")
+    scans: list[float] = []
+    probe.node.create_subscription(
+        LaserScan, "/kachaka/lidar/scan", lambda m: scans.append(time.monotonic()), SCAN_QOS)
+    sim = _ros2_run(workspace, "kachaka_sim", tmp_path / "sim.log")
+    controller = _ros2_run(workspace, "kachaka_lidar_control", tmp_path / "controller.log")
+
+    def logs() -> str:
+        return "".join((tmp_path / n).read_text(errors="replace") for n in ("sim.log",
+                                                                           "controller.log"))
+
+    try:
+        assert probe.wait_for(lambda: len(scans) >= 5, 30.0), logs()
+        # The controller drives only on fresh, valid scans: forward motion proves they arrived.
+        assert probe.wait_for(lambda: sum(c[1] > 0.0 for c in probe.commands) >= 3, 20.0), logs()
+        assert sim.poll() is None, logs()
+        assert controller.poll() is None, logs()
+    finally:
+        codes = (_stop(controller), _stop(sim))
+        probe.close()
+    assert codes == (0, 0), logs()
