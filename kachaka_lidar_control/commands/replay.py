@@ -171,9 +171,8 @@ def run(args: argparse.Namespace) -> int:
             _write_records(handle, replay(supervisor, scans, tick_period=tick), records)
         except (BagError, ValueError, OSError) as exc:
             return _error(f"{args.path}: {exc} (after {len(records)} scans)")
-        if sink is not None:
-            end = records[-1].time if records else 0.0
-            trail.emit("end", end, records=trail.count)
+        # Closed like a node's clean shutdown: the last state lasts until the last scan.
+        trail.emit("end", records[-1].time if records else 0.0, records=trail.count)
     sys.stdout.write(_summary(kind, records, audit, supervisor))
     return EXIT_OK
 
