@@ -33,6 +33,16 @@ EXIT_TRUNCATED = 3
 EXIT_UNREADABLE = 4
 
 
+def _out(text: str) -> None:
+    """CLI output (stdout), one line."""
+    sys.stdout.write(text + "\n")
+
+
+def _err(text: str) -> None:
+    """CLI diagnostics (stderr), one line."""
+    sys.stderr.write(text + "\n")
+
+
 def add_parser(subparsers: Any) -> None:
     """Register ``kachaka-lidar audit``."""
     parser = subparsers.add_parser(
@@ -111,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         text = read_text(args.file)
     except OSError as exc:
-        print(f"kachaka-lidar audit: cannot read {args.file}: {exc}", file=sys.stderr)
+        _err(f"kachaka-lidar audit: cannot read {args.file}: {exc}")
         return EXIT_UNREADABLE
     check = verify_text(text)
     numbered, _ = parse_lines(text)
@@ -127,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(format_summary(args.file, summary, check))
         return EXIT_OK
     for finding in check.findings:
-        print(f"{args.file}: {finding}")
+        _out(f"{args.file}: {finding}")
     status = exit_status(check, allow_open=args.allow_open)
-    print(f"{args.file}: {_status(check)}" if status else f"{args.file}: OK, {_status(check)}")
+    _out(f"{args.file}: {_status(check)}" if status else f"{args.file}: OK, {_status(check)}")
     return status

@@ -36,6 +36,11 @@ HEADER = (
 )
 
 
+def _err(text: str) -> None:
+    """CLI diagnostics (stderr), one line."""
+    sys.stderr.write(text + "\n")
+
+
 def yaml_value(value: Any) -> str:
     """Render one default as a YAML scalar that a ROS parameter file reads back with its type."""
     if isinstance(value, bool):
@@ -145,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             args.write.write_text(text, encoding="utf-8")
         except OSError as exc:
-            print(f"kachaka-lidar params: cannot write {args.write}: {exc}", file=sys.stderr)
+            _err(f"kachaka-lidar params: cannot write {args.write}: {exc}")
             return 1
         return 0
     sys.stdout.write(text)

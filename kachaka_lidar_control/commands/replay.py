@@ -42,6 +42,16 @@ EXIT_OK = 0
 EXIT_ERROR = 2
 
 
+def _out(text: str) -> None:
+    """CLI output (stdout), one line."""
+    sys.stdout.write(text + "\n")
+
+
+def _err(text: str) -> None:
+    """CLI diagnostics (stderr), one line."""
+    sys.stderr.write(text + "\n")
+
+
 def add_parser(subparsers: Any) -> None:
     """Register ``kachaka-lidar replay``."""
     parser = subparsers.add_parser(
@@ -67,7 +77,7 @@ def add_parser(subparsers: Any) -> None:
 
 
 def _error(message: str) -> int:
-    print(f"kachaka-lidar replay: {message}", file=sys.stderr)
+    _err(f"kachaka-lidar replay: {message}")
     return EXIT_ERROR
 
 
@@ -79,8 +89,7 @@ def _configs(args: argparse.Namespace) -> dict[str, Any]:
     else:
         configs, unknown = load_params_file(args.params_file, groups)
         for name in unknown:
-            print(f"note: {args.params_file}: parameter {name!r} is not the node's; ignored",
-                  file=sys.stderr)
+            _err(f"note: {args.params_file}: parameter {name!r} is not the node's; ignored")
     if args.planner is not None:
         known = default_registry().names()
         if args.planner not in known:
@@ -144,12 +153,12 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
     if geometry is not None:
         if not args.quiet:
-            print(f"{args.path}: CARMEN log, robot-frame readings: laser_yaw=0.0 laser_x=0.0")
+            _out(f"{args.path}: CARMEN log, robot-frame readings: laser_yaw=0.0 laser_x=0.0")
         configs["geometry"] = geometry
     audit: list[AuditRecord] = []
     trail = AuditTrail([audit.append])
     if not args.quiet:
-        trail.add_sink(lambda record: print(record.log_line()))
+        trail.add_sink(lambda record: _out(record.log_line()))
     records: list[ScanRecord] = []
     with ExitStack() as stack:
         sink = None
