@@ -128,6 +128,10 @@ def test_no_ticks_and_selected_topic(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert [g[:2] for g in _transitions(audit)] == [("STOP", "FORWARD"),
                                                    ("FORWARD", "ROTATE_LEFT"),
                                                    ("ROTATE_LEFT", "FORWARD")]
+    # A directory of outputs holding one bag file (the demo's DIR/run.mcap) stands for it.
+    (bag / "metadata.yaml").unlink()
+    assert main(["replay", str(bag), "--topic", "/robot2/lidar/scan", "--quiet"]) == 0
+    assert "replayed 21 scans from a bag" in capsys.readouterr().out
 
 
 def test_params_file_and_planner(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

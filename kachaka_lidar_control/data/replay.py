@@ -24,7 +24,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from kachaka_lidar_control.data.bag import DEFAULT_SCAN_TOPIC, is_bag, read_bag_scans
+from kachaka_lidar_control.data.bag import (
+    BAG_SUFFIXES,
+    DEFAULT_SCAN_TOPIC,
+    is_bag,
+    read_bag_scans,
+)
 from kachaka_lidar_control.data.carmen import read_carmen
 from kachaka_lidar_control.estimation.config import GeometryConfig
 from kachaka_lidar_control.estimation.scan import Scan
@@ -91,11 +96,17 @@ def open_source(
 
     Raises:
         FileNotFoundError: when ``path`` does not exist.
-        UnknownFormatError: when it is neither a bag nor a CARMEN log.
+        UnknownFormatError: when it is neither a bag nor a CARMEN log (a directory without
+            ``metadata.yaml`` holding exactly one ``.mcap``/``.db3`` file stands for that file).
     """
     p = Path(path)
     if not p.exists():
         raise FileNotFoundError(f"{p}: no such file or directory")
+    if p.is_dir() and not is_bag(p):
+        # A directory of outputs (the demo's DIR with run.mcap): its one bag file, if just one.
+        found = sorted(f for f in p.iterdir() if f.is_file() and f.suffix in BAG_SUFFIXES)
+        if len(found) == 1:
+            p = found[0]
     if is_bag(p):
         return "bag", bag_scans(p, topic), None
     if is_carmen(p):
