@@ -1,0 +1,121 @@
+"""Unicycle kinematics of the Kachaka base with its command hold and acceleration limits.
+
+The base tracks the last velocity command for ``command_hold`` = 0.3 s after it arrived, then
+targets zero (kachaka.md: "the base holds a velocity command for 0.3 s, then stops"). Commands are
+clamped to the bridge's full scale (0.3 m/s, 1.57 rad/s). The actual velocity moves toward the
+target no faster than the acceleration limits (the vendor does not publish them: assumptions), and
+the pose integrates the unicycle exactly for a velocity held constant over each sub-step:
+``x' = v cos(yaw)``, ``y' = v sin(yaw)``, ``yaw' = w``.
+
+Invariants: SI units (m, s, rad, m/s, rad/s); the velocity never exceeds full scale; a non-finite
+command is ignored (the base keeps its previous target and the hold timer keeps running), so a bad
+command can never make the robot move faster or longer than the last good one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from kachaka_lidar_control.config import Validated, param
+from kachaka_lidar_control.safety.limits import KACHAKA_MAX_ANGULAR, KACHAKA_MAX_LINEAR
+from kachaka_lidar_control.types import STOP_COMMAND, Command, Pose2D
+
+ORIGIN = Pose2D()
+
+
+@dataclass(frozen=True)
+class BaseConfig(Validated):
+    """The simulated base (ROS parameters under ``base.`` of the ``kachaka_sim`` node)."""
+
+    command_hold: float = param(
+        0.3, "time [s] the base keeps executing a command before it stops by itself",
+        unit="s", minimum=0.01, maximum=5.0,
+    )
+    max_linear_speed: float = param(
+        KACHAKA_MAX_LINEAR, "full-scale forward speed [m/s]; faster commands are clamped",
+        unit="m/s", minimum=0.0, maximum=1.0,
+    )
+    max_angular_speed: float = param(
+        KACHAKA_MAX_ANGULAR, "full-scale yaw rate [rad/s]; faster commands are clamped",
+        unit="rad/s", minimum=0.0, maximum=5.0,
+    )
+    linear_accel: float = param(
+        1.0, "linear acceleration and deceleration limit of the base [m/s^2]",
+        unit="m/s^2", minimum=0.01, maximum=20.0, assumption=True,
+    )
+    angular_accel: float = param(
+        6.0, "yaw acceleration and deceleration limit of the base [rad/s^2]",
+        unit="rad/s^2", minimum=0.01, maximum=100.0, assumption=True,
+    )
+    max_substep: float = param(
+        0.01, "longest integration and collision-check sub-step [s]", unit="s",
+        minimum=0.0005, maximum=0.1,
+    )
+
+
+@dataclass(frozen=True)
+class BaseState:
+    """The base at one instant.
+
+    Attributes:
+        pose: ``base_link`` in the world frame.
+        linear: forward speed [m/s].
+        angular: yaw rate [rad/s].
+        target: the command being tracked (already clamped).
+        command_time: simulated time [s] the target arrived, or -inf when none has.
+    """
+
+    pose: Pose2D = ORIGIN
+    linear: float = 0.0
+    angular: float = 0.0
+    target: Command = STOP_COMMAND
+    command_time: float = -math.inf
+
+
+def clamp_command(command: Command, config: BaseConfig) -> Command:
+    """Clamp a command's components to the base's full scale."""
+    v = min(max(command.linear, -config.max_linear_speed), config.max_linear_speed)
+    w = min(max(command.angular, -config.max_angular_speed), config.max_angular_speed)
+    return Command(v, w)
+
+
+def accept_command(state: BaseState, command: Command, now: float,
+                   config: BaseConfig) -> BaseState:
+    """The state after a command arrives at time ``now`` [s]; a non-finite one is ignored."""
+    if not command.is_finite():
+        return state
+    return BaseState(state.pose, state.linear, state.angular, clamp_command(command, config), now)
+
+
+def _approach(value: float, target: float, max_change: float) -> float:
+    return value + min(max(target - value, -max_change), max_change)
+
+
+def integrate_pose(pose: Pose2D, linear: float, angular: float, dt: float) -> Pose2D:
+    """Exact unicycle motion [m, rad] for constant ``linear``/``angular`` over ``dt`` [s]."""
+    yaw1 = pose.yaw + angular * dt
+    if abs(angular * dt) < 1e-9:
+        mid = pose.yaw + 0.5 * angular * dt
+        x = pose.x + linear * dt * math.cos(mid)
+        y = pose.y + linear * dt * math.sin(mid)
+    else:
+        radius = linear / angular
+        x = pose.x + radius * (math.sin(yaw1) - math.sin(pose.yaw))
+        y = pose.y - radius * (math.cos(yaw1) - math.cos(pose.yaw))
+    return Pose2D(x, y, math.remainder(yaw1, 2.0 * math.pi))
+
+
+def substep(state: BaseState, now: float, dt: float, config: BaseConfig) -> BaseState:
+    """Advance the base by one sub-step ``dt`` [s] starting at time ``now`` [s].
+
+    The target is the held command while ``now - command_time < command_hold``, else zero; the
+    velocity moves toward it within the acceleration limits; the pose integrates the mean of the
+    velocities at the start and end of the sub-step (exact for a constant velocity).
+    """
+    held = now - state.command_time < config.command_hold
+    target = state.target if held else STOP_COMMAND
+    v = _approach(state.linear, target.linear, config.linear_accel * dt)
+    w = _approach(state.angular, target.angular, config.angular_accel * dt)
+    pose = integrate_pose(state.pose, 0.5 * (state.linear + v), 0.5 * (state.angular + w), dt)
+    return BaseState(pose, v, w, state.target, state.command_time)

@@ -1,0 +1,158 @@
+"""The Kachaka's 2D LiDAR as a simulated sensor (kachaka.md).
+
+The laser frame sits ``mount_x`` = 0.156 m ahead of ``base_link`` and is yawed ``mount_yaw`` =
++pi/2, so robot bearing = laser angle + pi/2. A scan spans ``angle_min`` = -pi to ``angle_max`` =
++pi in the laser frame; ray ``i`` is at ``angle_min + i * angle_increment`` with
+``angle_increment = (angle_max - angle_min) / (n - 1)`` (so the last ray is at ``angle_max``, as a
+LaserScan's fields say). The ray count ``n`` varies from scan to scan around ``rays`` by up to
+``ray_jitter``, as the real sensor's does.
+
+Each reading is the exact distance to the first obstacle (:func:`geometry.cast_rays`), plus
+Gaussian noise of standard deviation ``noise_std``; then, in this order, readings outside
+``[range_min, range_max]`` become 0.0 (no return), a random fraction ``dropout_prob`` becomes 0.0
+(invalid returns), and rays whose robot-frame bearing lies within ``occluded_half_angle`` of
+straight back report ``occluded_range`` (0.0 by default: the body blocks them).
+
+Every figure the vendor does not publish (ray count, range limits, noise, dropouts, the occluded
+sector, the rate) is a parameter marked ``assumption=True``.
+
+Invariants: the simulated scan is a :class:`~kachaka_lidar_control.estimation.Scan` whose ranges
+are finite and >= 0; all randomness comes from the injected generator, so a seed fixes the scan.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from kachaka_lidar_control.config import ConfigError, Validated, param
+from kachaka_lidar_control.estimation.scan import Scan
+from kachaka_lidar_control.sim.geometry import cast_rays
+from kachaka_lidar_control.sim.world import World
+from kachaka_lidar_control.types import Pose2D
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LidarConfig(Validated):
+    """The simulated LiDAR (ROS parameters under ``lidar.`` of the ``kachaka_sim`` node)."""
+
+    rays: int = param(
+        400, "nominal number of rays per revolution (third parties use about 400)",
+        minimum=8, maximum=10000, assumption=True,
+    )
+    ray_jitter: int = param(
+        3, "the ray count varies uniformly by up to this many rays from scan to scan",
+        minimum=0, maximum=100, assumption=True,
+    )
+    angle_min: float = param(
+        -math.pi, "angle of the first ray in the laser frame [rad]", unit="rad",
+        minimum=-2 * math.pi, maximum=2 * math.pi,
+    )
+    angle_max: float = param(
+        math.pi, "angle of the last ray in the laser frame [rad]", unit="rad",
+        minimum=-2 * math.pi, maximum=2 * math.pi,
+    )
+    range_min: float = param(
+        0.1, "shortest valid reading [m]; closer returns read 0.0", unit="m",
+        minimum=0.0, maximum=5.0, assumption=True,
+    )
+    range_max: float = param(
+        10.0, "longest valid reading [m]; farther or no return reads 0.0", unit="m",
+        minimum=0.2, maximum=100.0, assumption=True,
+    )
+    noise_std: float = param(
+        0.01, "standard deviation of the Gaussian range noise [m]", unit="m",
+        minimum=0.0, maximum=1.0, assumption=True,
+    )
+    dropout_prob: float = param(
+        0.01, "probability that a reading is invalid (reported as 0.0)",
+        minimum=0.0, maximum=1.0, assumption=True,
+    )
+    occluded_half_angle: float = param(
+        math.radians(30), "half-width [rad] of the rear sector (around robot bearing pi) the "
+        "body blocks", unit="rad", minimum=0.0, maximum=math.pi, assumption=True,
+    )
+    occluded_range: float = param(
+        0.0, "reading [m] reported by occluded rays (0.0: invalid; > 0 simulates a reflection "
+        "off the body)", unit="m", minimum=0.0, maximum=1.0, assumption=True,
+    )
+    mount_x: float = param(
+        0.156, "forward offset of the laser from base_link [m]", unit="m",
+        minimum=-1.0, maximum=1.0,
+    )
+    mount_yaw: float = param(
+        math.pi / 2, "yaw of the laser frame in base_link [rad]", unit="rad",
+        minimum=-math.pi, maximum=math.pi,
+    )
+    rate: float = param(
+        10.0, "scan rate [Hz]", unit="Hz", minimum=0.5, maximum=100.0, assumption=True,
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.angle_max <= self.angle_min:
+            raise ConfigError("angle_max must be greater than angle_min")
+        if self.range_max <= self.range_min:
+            raise ConfigError("range_max must be greater than range_min")
+        if self.ray_jitter >= self.rays - 2:
+            raise ConfigError("ray_jitter must leave at least 2 rays")
+
+
+def laser_origin(pose: Pose2D, config: LidarConfig) -> tuple[float, float]:
+    """World position ``(x, y)`` [m] of the laser frame for a robot at ``pose``."""
+    return (pose.x + config.mount_x * math.cos(pose.yaw),
+            pose.y + config.mount_x * math.sin(pose.yaw))
+
+
+def laser_angles(n: int, config: LidarConfig) -> FloatArray:
+    """Laser-frame angles [rad] of the ``n`` rays: ``angle_min + i * increment`` (multiplied)."""
+    inc = (config.angle_max - config.angle_min) / (n - 1)
+    return np.asarray(config.angle_min + np.arange(n) * inc, dtype=np.float64)
+
+
+def robot_bearings(n: int, config: LidarConfig) -> FloatArray:
+    """Robot-frame bearings [rad] in ``[-pi, pi)`` of the ``n`` rays of a scan."""
+    phi = (laser_angles(n, config) + config.mount_yaw + math.pi) % (2.0 * math.pi) - math.pi
+    return np.asarray(phi, dtype=np.float64)
+
+
+def true_ranges(world: World, pose: Pose2D, n: int, config: LidarConfig) -> FloatArray:
+    """Noise-free distances [m] from the laser along each of ``n`` rays (``inf``: no hit)."""
+    world_angles = laser_angles(n, config) + (config.mount_yaw + pose.yaw)
+    return cast_rays(laser_origin(pose, config), world_angles, world.circles, world.segments)
+
+
+def simulate_scan(world: World, pose: Pose2D, config: LidarConfig, rng: np.random.Generator,
+                  stamp: float = 0.0) -> Scan:
+    """One simulated scan from a robot at ``pose``.
+
+    Args:
+        world: the obstacles.
+        pose: ``base_link`` pose in the world frame.
+        config: the sensor model.
+        rng: the only source of randomness (ray count, noise, dropouts).
+        stamp: the scan's acquisition time [s].
+
+    Returns:
+        A :class:`Scan` in the laser frame; invalid readings are 0.0.
+    """
+    jitter = config.ray_jitter
+    n = config.rays + (int(rng.integers(-jitter, jitter + 1)) if jitter else 0)
+    exact = true_ranges(world, pose, n, config)
+    noise = rng.normal(0.0, config.noise_std, n) if config.noise_std > 0.0 else 0.0
+    with np.errstate(invalid="ignore"):
+        r = exact + noise
+        valid = (r >= config.range_min) & (r <= config.range_max)
+    r = np.where(valid, r, 0.0)
+    if config.dropout_prob > 0.0:
+        r = np.where(rng.random(n) < config.dropout_prob, 0.0, r)
+    if config.occluded_half_angle > 0.0:
+        behind = np.abs(robot_bearings(n, config)) >= math.pi - config.occluded_half_angle
+        r = np.where(behind, config.occluded_range, r)
+    inc = (config.angle_max - config.angle_min) / (n - 1)
+    return Scan.from_fields(r, config.angle_min, inc, config.range_min, config.range_max, stamp)

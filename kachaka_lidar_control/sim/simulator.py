@@ -1,0 +1,186 @@
+"""The simulated Kachaka: a base moving in a world, its LiDAR, and contact detection.
+
+:class:`Simulator` owns the simulated time. ``step(command, dt)`` delivers an optional velocity
+command at the current time and advances by ``dt`` in sub-steps of at most
+``BaseConfig.max_substep``; after each sub-step the body is checked against the world with the
+exact footprint test. A sub-step that would make the body touch an obstacle is not taken: the
+robot stays at its last free pose with zero velocity (a bumper-like stop), the contact is recorded
+once as a :class:`CollisionEvent`, and ``collided`` stays True for the rest of the run.
+
+To keep the exact test cheap it is skipped while the body cannot have reached an obstacle: after a
+check returning clearance ``c``, no point of the body can touch anything until the accumulated
+bound ``|translation| + |rotation| * turning_radius`` reaches ``c``.
+
+Invariants: deterministic for a given seed (all randomness through the injected generator, which
+only the LiDAR uses); the pose never enters an obstacle after the start; time only moves forward.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from kachaka_lidar_control.estimation.scan import Scan
+from kachaka_lidar_control.sim.geometry import clearance
+from kachaka_lidar_control.sim.kinematics import BaseConfig, BaseState, accept_command, substep
+from kachaka_lidar_control.sim.lidar import LidarConfig, simulate_scan
+from kachaka_lidar_control.sim.world import World
+from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, Command, Footprint, Pose2D
+
+_LOG = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CollisionEvent:
+    """The body touched an obstacle.
+
+    Attributes:
+        time: simulated time [s] of the contact.
+        pose: the last free pose before the contact.
+        linear: forward speed [m/s] just before the contact.
+        angular: yaw rate [rad/s] just before the contact.
+    """
+
+    time: float
+    pose: Pose2D
+    linear: float
+    angular: float
+
+
+class Simulator:
+    """A Kachaka in a world, stepped in simulated time.
+
+    Args:
+        world: obstacles (and the default start pose).
+        rng: the generator every random draw comes from.
+        start: start pose of ``base_link``; default ``world.start``.
+        lidar: the LiDAR model.
+        base: the base model.
+        footprint: the body rectangle.
+        time: initial simulated time [s].
+    """
+
+    def __init__(self, world: World, rng: np.random.Generator, *, start: Pose2D | None = None,
+                 lidar: LidarConfig | None = None, base: BaseConfig | None = None,
+                 footprint: Footprint = KACHAKA_FOOTPRINT, time: float = 0.0) -> None:
+        self.world = world
+        self.lidar = lidar if lidar is not None else LidarConfig()
+        self.base = base if base is not None else BaseConfig()
+        self.footprint = footprint
+        self._rng = rng
+        self._time = float(time)
+        self._state = BaseState(pose=start if start is not None else world.start)
+        self._distance = 0.0
+        self._collisions: list[CollisionEvent] = []
+        self._in_contact = False
+        self._free_budget = 0.0        # [m] motion allowed before the next exact check
+        self._check_now()
+        if self._in_contact:
+            _LOG.warning("start pose %s already touches an obstacle", self._state.pose)
+            self._collisions.append(CollisionEvent(self._time, self._state.pose, 0.0, 0.0))
+
+    # ---- state -----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self._time
+
+    @property
+    def pose(self) -> Pose2D:
+        """True pose of ``base_link`` in the world frame."""
+        return self._state.pose
+
+    @property
+    def velocity(self) -> Command:
+        """Actual body velocity ``(linear [m/s], angular [rad/s])``."""
+        return Command(self._state.linear, self._state.angular)
+
+    @property
+    def distance(self) -> float:
+        """Path length [m] travelled by ``base_link`` so far."""
+        return self._distance
+
+    @property
+    def collided(self) -> bool:
+        """True once the body has touched an obstacle."""
+        return bool(self._collisions)
+
+    @property
+    def in_contact(self) -> bool:
+        """True while the last attempted motion was blocked by an obstacle."""
+        return self._in_contact
+
+    @property
+    def collisions(self) -> tuple[CollisionEvent, ...]:
+        """Every contact so far (a new one is counted after the body has moved free again)."""
+        return tuple(self._collisions)
+
+    def clearance(self) -> float:
+        """Smallest distance [m] from the body to any obstacle now (0 when touching)."""
+        return clearance(self._state.pose, self.footprint, self.world.circles,
+                         self.world.segments)
+
+    # ---- motion ----------------------------------------------------------------------------
+    def command(self, command: Command) -> None:
+        """Deliver a velocity command at the current time (the base holds it for 0.3 s)."""
+        if not command.is_finite():
+            _LOG.warning("ignoring non-finite command %s", command)
+        self._state = accept_command(self._state, command, self._time, self.base)
+
+    def step(self, command: Command | None, dt: float) -> None:
+        """Deliver ``command`` (None: no new command) and advance ``dt`` [s] (>= 0)."""
+        if not (math.isfinite(dt) and dt >= 0.0):
+            raise ValueError(f"dt must be finite and >= 0, got {dt!r}")
+        if command is not None:
+            self.command(command)
+        end = self._time + dt
+        while self._time < end - 1e-12:
+            h = min(self.base.max_substep, end - self._time)
+            self._advance(h)
+
+    def _advance(self, h: float) -> None:
+        before = self._state
+        after = substep(before, self._time, h, self.base)
+        self._time += h
+        moved = math.hypot(after.pose.x - before.pose.x, after.pose.y - before.pose.y)
+        turned = abs(math.remainder(after.pose.yaw - before.pose.yaw, 2.0 * math.pi))
+        if moved == 0.0 and turned == 0.0:
+            self._state = after
+            return
+        self._free_budget -= moved + turned * self.footprint.turning_radius
+        if self._free_budget > 0.0:
+            self._commit(after, moved)
+            return
+        c = clearance(after.pose, self.footprint, self.world.circles, self.world.segments)
+        if c > 0.0:
+            self._free_budget = c
+            self._commit(after, moved)
+            return
+        if not self._in_contact:
+            event = CollisionEvent(self._time, before.pose, before.linear, before.angular)
+            self._collisions.append(event)
+            _LOG.warning("collision at t=%.3f s, pose (%.3f, %.3f, %.3f), v=%.3f m/s, w=%.3f "
+                         "rad/s", event.time, event.pose.x, event.pose.y, event.pose.yaw,
+                         event.linear, event.angular)
+        self._in_contact = True
+        self._free_budget = 0.0
+        self._state = BaseState(before.pose, 0.0, 0.0, before.target, before.command_time)
+
+    def _commit(self, after: BaseState, moved: float) -> None:
+        self._state = after
+        self._distance += moved
+        self._in_contact = False
+
+    def _check_now(self) -> None:
+        c = self.clearance()
+        self._in_contact = c <= 0.0
+        self._free_budget = max(c, 0.0)
+
+    # ---- sensing ---------------------------------------------------------------------------
+    def scan(self, now: float | None = None) -> Scan:
+        """A LiDAR scan from the current pose, stamped ``now`` [s] (default: simulated time)."""
+        stamp = self._time if now is None else now
+        return simulate_scan(self.world, self._state.pose, self.lidar, self._rng, stamp)
