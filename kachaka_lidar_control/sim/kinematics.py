@@ -42,11 +42,11 @@ class BaseConfig(Validated):
     )
     linear_accel: float = param(
         1.0, "linear acceleration and deceleration limit of the base [m/s^2]",
-        unit="m/s^2", minimum=0.01, maximum=20.0, assumption=True,
+        unit="m/s^2", minimum=0.01, maximum=100.0, assumption=True,
     )
     angular_accel: float = param(
         6.0, "yaw acceleration and deceleration limit of the base [rad/s^2]",
-        unit="rad/s^2", minimum=0.01, maximum=100.0, assumption=True,
+        unit="rad/s^2", minimum=0.01, maximum=1000.0, assumption=True,
     )
     max_substep: float = param(
         0.01, "longest integration and collision-check sub-step [s]", unit="s",

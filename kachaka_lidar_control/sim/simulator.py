@@ -32,6 +32,9 @@ from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, Command, Footprint, P
 
 _LOG = logging.getLogger(__name__)
 
+CONTACT_RELEASE = 0.01
+"""Clearance [m] the body must regain after a contact before another contact counts as new."""
+
 
 @dataclass(frozen=True)
 class CollisionEvent:
@@ -110,7 +113,7 @@ class Simulator:
 
     @property
     def in_contact(self) -> bool:
-        """True while the last attempted motion was blocked by an obstacle."""
+        """True from a contact until the body is more than ``CONTACT_RELEASE`` away again."""
         return self._in_contact
 
     @property
@@ -158,6 +161,12 @@ class Simulator:
         if c > 0.0:
             self._free_budget = c
             self._commit(after, moved)
+            # A contact ends only once the body is clearly away: creeping along a wall is one
+            # contact, not one per sub-step.
+            if c > CONTACT_RELEASE:
+                self._in_contact = False
+            else:
+                self._free_budget = 0.0
             return
         if not self._in_contact:
             event = CollisionEvent(self._time, before.pose, before.linear, before.angular)
@@ -172,12 +181,11 @@ class Simulator:
     def _commit(self, after: BaseState, moved: float) -> None:
         self._state = after
         self._distance += moved
-        self._in_contact = False
 
     def _check_now(self) -> None:
         c = self.clearance()
         self._in_contact = c <= 0.0
-        self._free_budget = max(c, 0.0)
+        self._free_budget = c if c > CONTACT_RELEASE else 0.0
 
     # ---- sensing ---------------------------------------------------------------------------
     def scan(self, now: float | None = None) -> Scan:
