@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from kachaka_lidar_control.sim.geometry import (
     cast_rays,
+    cast_uniform_rays,
     clearance,
     collides,
     footprint_distances,
@@ -131,3 +132,26 @@ def test_segment_distance_agrees_with_brute_force(x1: float, y1: float, x2: floa
     # Sampling spacing (body 5 mm, segment <= 4 mm) bounds the brute-force error.
     assert ds[0] <= brute + 1e-9
     assert brute - ds[0] <= 0.01
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_uniform_ray_casting_equals_dense_casting(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    circles = np.column_stack((rng.uniform(-4, 4, (60, 2)), rng.uniform(0.02, 0.4, 60)))
+    circles = circles[np.hypot(circles[:, 0], circles[:, 1]) > circles[:, 2] + 0.05]
+    segments = rng.uniform(-5, 5, (10, 4))
+    n = int(rng.integers(350, 450))
+    angle0 = float(rng.uniform(-4, 4))
+    inc = 2 * math.pi / (n - 1)
+    dense = cast_rays((0.0, 0.0), angle0 + np.arange(n) * inc, circles, segments)
+    fast = cast_uniform_rays((0.0, 0.0), angle0, inc, n, circles, segments)
+    np.testing.assert_allclose(fast, dense, rtol=0, atol=1e-12)
+    # A narrower field of view (no wrap-around) too.
+    fast = cast_uniform_rays((0.0, 0.0), angle0, inc / 3, n, circles, segments)
+    dense = cast_rays((0.0, 0.0), angle0 + np.arange(n) * inc / 3, circles, segments)
+    np.testing.assert_allclose(fast, dense, rtol=0, atol=1e-12)
+
+
+def test_uniform_ray_casting_inside_a_circle_reads_zero() -> None:
+    d = cast_uniform_rays((0.0, 0.0), 0.0, 0.1, 20, np.array([[0.1, 0.0, 0.5]]), NO_SEGMENTS)
+    np.testing.assert_array_equal(d, np.zeros(20))

@@ -74,6 +74,71 @@ def cast_rays(
     return best
 
 
+def cast_uniform_rays(
+    origin: tuple[float, float],
+    angle0: float,
+    increment: float,
+    n: int,
+    circles: FloatArray,
+    segments: FloatArray,
+) -> FloatArray:
+    """:func:`cast_rays` for the evenly spaced rays ``angle0 + i * increment``, ``i < n``.
+
+    Identical results, faster with many circles: each circle only meets the rays inside the angle
+    it subtends, ``bearing +- asin(r / d)``, so candidate (ray, circle) pairs are listed from that
+    interval (widened by one ray each side, and repeated one revolution either way for the
+    wrap-around) and only those are intersected exactly. Segments are cast densely.
+
+    Args:
+        origin: ray origin ``(x, y)`` [m] in the world frame.
+        angle0: world-frame direction of ray 0 [rad].
+        increment: angle between consecutive rays [rad] (> 0).
+        n: number of rays.
+        circles: ``(N, 3)`` rows ``(x, y, radius)`` [m].
+        segments: ``(M, 4)`` rows ``(x1, y1, x2, y2)`` [m].
+
+    Returns:
+        ``(n,)`` distances [m]; ``inf`` where a ray hits nothing.
+    """
+    angles = np.asarray(angle0 + np.arange(n) * increment, dtype=np.float64)
+    best = cast_rays(origin, angles, np.zeros((0, 3)), segments)
+    if circles.shape[0] == 0:
+        return best
+    ox, oy = origin
+    wx = circles[:, 0] - ox
+    wy = circles[:, 1] - oy
+    dist = np.hypot(wx, wy)
+    radius = circles[:, 2]
+    if np.any(dist <= radius):
+        return np.zeros(n)                      # the laser is inside an obstacle
+    half = np.arcsin(radius / dist)
+    rel = np.mod(np.arctan2(wy, wx) - angle0, 2.0 * np.pi) / increment   # in rays
+    span = half / increment
+    per_rev = 2.0 * np.pi / increment
+    lo_parts, hi_parts, who_parts = [], [], []
+    index = np.arange(circles.shape[0])
+    for shift in (-per_rev, 0.0, per_rev):
+        lo = np.maximum(np.ceil(rel - span + shift) - 1.0, 0.0)
+        hi = np.minimum(np.floor(rel + span + shift) + 1.0, n - 1.0)
+        keep = hi >= lo
+        lo_parts.append(lo[keep])
+        hi_parts.append(hi[keep])
+        who_parts.append(index[keep])
+    lo_all = np.concatenate(lo_parts).astype(np.int64)
+    counts = np.concatenate(hi_parts).astype(np.int64) - lo_all + 1
+    who = np.repeat(np.concatenate(who_parts), counts)
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
+    ray = np.repeat(lo_all, counts) + (np.arange(who.size) - starts)
+    dx = np.cos(angles[ray])
+    dy = np.sin(angles[ray])
+    b = dx * wx[who] + dy * wy[who]
+    disc = b * b - (dist[who] ** 2 - radius[who] ** 2)
+    hit = (disc >= 0.0) & (b > 0.0)
+    t = b[hit] - np.sqrt(disc[hit])
+    np.minimum.at(best, ray[hit], t)
+    return best
+
+
 def to_body_frame(pose: Pose2D, xy: FloatArray) -> FloatArray:
     """World points ``(..., 2)`` expressed in the frame of ``pose``."""
     c, s = np.cos(pose.yaw), np.sin(pose.yaw)

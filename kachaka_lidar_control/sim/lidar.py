@@ -30,7 +30,7 @@ import numpy.typing as npt
 
 from kachaka_lidar_control.config import ConfigError, Validated, param
 from kachaka_lidar_control.estimation.scan import Scan
-from kachaka_lidar_control.sim.geometry import cast_rays
+from kachaka_lidar_control.sim.geometry import cast_uniform_rays
 from kachaka_lidar_control.sim.world import World
 from kachaka_lidar_control.types import Pose2D
 
@@ -123,8 +123,9 @@ def robot_bearings(n: int, config: LidarConfig) -> FloatArray:
 
 def true_ranges(world: World, pose: Pose2D, n: int, config: LidarConfig) -> FloatArray:
     """Noise-free distances [m] from the laser along each of ``n`` rays (``inf``: no hit)."""
-    world_angles = laser_angles(n, config) + (config.mount_yaw + pose.yaw)
-    return cast_rays(laser_origin(pose, config), world_angles, world.circles, world.segments)
+    inc = (config.angle_max - config.angle_min) / (n - 1)
+    return cast_uniform_rays(laser_origin(pose, config), config.angle_min + config.mount_yaw
+                             + pose.yaw, inc, n, world.circles, world.segments)
 
 
 def simulate_scan(world: World, pose: Pose2D, config: LidarConfig, rng: np.random.Generator,
