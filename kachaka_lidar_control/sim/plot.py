@@ -82,7 +82,16 @@ def plot_trajectory(
     p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
     if len(states) != p.shape[0]:
         raise ValueError(f"{len(states)} states for {p.shape[0]} poses")
-    fig = Figure(figsize=(8.0, 7.0), dpi=110)
+    xmin, ymin, xmax, ymax = world.bounds
+    if p.shape[0]:
+        xmin, xmax = min(xmin, p[:, 0].min()), max(xmax, p[:, 0].max())
+        ymin, ymax = min(ymin, p[:, 1].min()), max(ymax, p[:, 1].max())
+    margin = 0.3
+    # Size the figure to the world's aspect ratio (plus room for the legend on the right).
+    aspect = (ymax - ymin + 2 * margin) / max(xmax - xmin + 2 * margin, 1e-6)
+    width = 7.0
+    height = float(np.clip(width * aspect, 3.0, 10.0)) + 0.9
+    fig = Figure(figsize=(width + 2.2, height), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     _draw_world(ax, world)
@@ -124,11 +133,6 @@ def plot_trajectory(
                               label=f"collision ({len(collisions)})"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9,
               title="supervisor state", title_fontsize=9, frameon=False)
-    xmin, ymin, xmax, ymax = world.bounds
-    if p.shape[0]:
-        xmin, xmax = min(xmin, p[:, 0].min()), max(xmax, p[:, 0].max())
-        ymin, ymax = min(ymin, p[:, 1].min()), max(ymax, p[:, 1].max())
-    margin = 0.3
     ax.set_xlim(xmin - margin, xmax + margin)
     ax.set_ylim(ymin - margin, ymax + margin)
     ax.set_aspect("equal")

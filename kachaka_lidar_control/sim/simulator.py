@@ -171,7 +171,7 @@ class Simulator:
         if not self._in_contact:
             event = CollisionEvent(self._time, before.pose, before.linear, before.angular)
             self._collisions.append(event)
-            _LOG.warning("collision at t=%.3f s, pose (%.3f, %.3f, %.3f), v=%.3f m/s, w=%.3f "
+            _LOG.info("collision at t=%.3f s, pose (%.3f, %.3f, %.3f), v=%.3f m/s, w=%.3f "
                          "rad/s", event.time, event.pose.x, event.pose.y, event.pose.yaw,
                          event.linear, event.angular)
         self._in_contact = True

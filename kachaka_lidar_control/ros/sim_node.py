@@ -1,0 +1,216 @@
+"""The ``kachaka_sim`` node: a simulated Kachaka on a real ROS graph.
+
+A thin adapter around :class:`~kachaka_lidar_control.sim.Simulator` (no algorithm here). Simulated
+time follows the node's clock: every callback first advances the simulator to "now".
+
+- publishes ``scan_topic`` (sensor_msgs/LaserScan, sensor-data QoS: best effort, keep last 5) at
+  ``lidar.rate``;
+- publishes ``odom_topic`` (nav_msgs/Odometry, same QoS) and ``~/truth``
+  (geometry_msgs/PoseStamped) at ``odom_rate``; the simulated odometry is the true pose (no drift);
+- subscribes ``cmd_vel_topic`` (geometry_msgs/Twist, best effort, keep last 5; a reliable publisher
+  still connects): the base holds each command for ``base.command_hold`` = 0.3 s;
+- reports each contact as a WARN log line starting ``COLLISION`` and as JSON on ``~/collision``
+  (std_msgs/String, reliable, transient local, depth 100);
+- optionally appends truth samples (and collision events, ``"event": "collision"``) to
+  ``trajectory_log`` (JSON Lines) for the demo's picture and summary.
+
+Parameters come from :func:`kachaka_lidar_control.sim.node_config.sim_groups` and are fixed at
+start-up (changes are refused: the world cannot change under a running controller). On SIGINT or
+SIGTERM it closes its files and exits with status 0; a world that cannot be loaded exits with
+status 2 and says why.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import IO
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+
+from kachaka_lidar_control.ros.conversions import command_from_twist
+from kachaka_lidar_control.ros.isolation import ensure_isolated_env
+from kachaka_lidar_control.ros.params import ConfigBinder, logger_bridge
+from kachaka_lidar_control.ros.sim_conversions import odometry_msg, pose_stamped_msg, scan_to_msg
+from kachaka_lidar_control.sim.node_config import SimNodeConfig, sim_groups
+from kachaka_lidar_control.sim.simulator import Simulator
+from kachaka_lidar_control.sim.world import World, WorldError, load_world
+
+NODE_NAME = "kachaka_sim"
+SENSOR_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=5
+)
+EVENT_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+class SimNode(Node):
+    """The simulator on a ROS graph."""
+
+    def __init__(self, world: World | None = None) -> None:
+        super().__init__(NODE_NAME)
+        self.binder = ConfigBinder(self, sim_groups())
+        self._bridge = logger_bridge(self)
+        cfg: SimNodeConfig = self.binder.configs["node"]
+        self.config = cfg
+        self.world = world if world is not None else load_world(cfg.world)
+        self.sim = Simulator(
+            self.world, np.random.default_rng(cfg.seed), start=cfg.start_pose(),
+            lidar=self.binder.configs["lidar"], base=self.binder.configs["base"],
+        )
+        self._t0 = self._now()
+        self._reported = 0
+        self._log_file: IO[str] | None = None
+        if cfg.trajectory_log:
+            path = Path(cfg.trajectory_log)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._log_file = path.open("a", encoding="utf-8")
+        self.scan_pub = self.create_publisher(LaserScan, cfg.scan_topic, SENSOR_QOS)
+        self.odom_pub = self.create_publisher(Odometry, cfg.odom_topic, SENSOR_QOS)
+        self.truth_pub = self.create_publisher(PoseStamped, "~/truth", 10)
+        self.collision_pub = self.create_publisher(String, "~/collision", EVENT_QOS)
+        self.create_subscription(Twist, cfg.cmd_vel_topic, self._on_cmd_vel, SENSOR_QOS)
+        lidar = self.sim.lidar
+        self.create_timer(1.0 / cfg.step_rate, self._catch_up)
+        self.create_timer(1.0 / lidar.rate, self._publish_scan)
+        self.create_timer(1.0 / cfg.odom_rate, self._publish_odometry)
+        self.add_on_set_parameters_callback(self._refuse_changes)
+        p = self.sim.pose
+        self.get_logger().info(
+            f"started: world={self.world.name} ({self.world.circles.shape[0]} circles, "
+            f"{self.world.segments.shape[0]} segments) start=({p.x:.2f}, {p.y:.2f}, {p.yaw:.2f}) "
+            f"seed={cfg.seed} scan={cfg.scan_topic} at {lidar.rate:g} Hz (~{lidar.rays} rays, "
+            f"noise {lidar.noise_std:g} m, dropout {lidar.dropout_prob:g}) "
+            f"odom={cfg.odom_topic} at {cfg.odom_rate:g} Hz cmd_vel={cfg.cmd_vel_topic}"
+        )
+        self._report_collisions()
+
+    # -- time ------------------------------------------------------------------------------------
+
+    def _now(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    def _catch_up(self) -> float:
+        """Advance the simulator to the node's clock; return the clock time [s]."""
+        now = self._now()
+        lag = now - self._t0 - self.sim.time
+        if lag > 0.0:
+            self.sim.step(None, lag)
+            self._report_collisions()
+        return now
+
+    # -- callbacks -------------------------------------------------------------------------------
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        self._catch_up()
+        self.sim.command(command_from_twist(msg))
+
+    def _publish_scan(self) -> None:
+        now = self._catch_up()
+        scan = self.sim.scan(now)
+        self.scan_pub.publish(scan_to_msg(scan, self.config.laser_frame, 1.0 / self.sim.lidar.rate))
+
+    def _publish_odometry(self) -> None:
+        now = self._catch_up()
+        cfg = self.config
+        pose, velocity = self.sim.pose, self.sim.velocity
+        self.odom_pub.publish(odometry_msg(pose, velocity, now, cfg.odom_frame, cfg.base_frame))
+        self.truth_pub.publish(pose_stamped_msg(pose, now, cfg.odom_frame))
+        if self._log_file is not None:
+            sample = {
+                "t": now, "x": pose.x, "y": pose.y, "yaw": pose.yaw,
+                "v": velocity.linear, "w": velocity.angular,
+                "clearance": self.sim.clearance(), "in_contact": self.sim.in_contact,
+                "collisions": len(self.sim.collisions), "distance": self.sim.distance,
+            }
+            self._log_file.write(json.dumps(sample) + "\n")
+
+    def _report_collisions(self) -> None:
+        events = self.sim.collisions
+        for count, event in enumerate(events[self._reported:], start=self._reported + 1):
+            stamp = self._t0 + event.time
+            payload = {
+                "time": stamp, "sim_time": event.time, "x": event.pose.x, "y": event.pose.y,
+                "yaw": event.pose.yaw, "linear": event.linear, "angular": event.angular,
+                "count": count, "world": self.world.name,
+            }
+            self.get_logger().warning(
+                f"COLLISION #{payload['count']} t={stamp:.3f} at ({event.pose.x:.3f}, "
+                f"{event.pose.y:.3f}, {event.pose.yaw:.3f}) v={event.linear:.3f} m/s "
+                f"w={event.angular:.3f} rad/s: the body touched an obstacle and stopped"
+            )
+            self.collision_pub.publish(String(data=json.dumps(payload, sort_keys=True)))
+            if self._log_file is not None:
+                self._log_file.write(json.dumps({"event": "collision", **payload}) + "\n")
+        self._reported = len(events)
+
+    def _refuse_changes(self, parameters: list[Parameter]) -> SetParametersResult:
+        names = ", ".join(p.name for p in parameters)
+        reason = f"kachaka_sim parameters are fixed at start-up (refused: {names})"
+        self.get_logger().warning(reason)
+        return SetParametersResult(successful=False, reason=reason)
+
+    def close(self) -> None:
+        """Flush and close the trajectory log; detach the logging bridge."""
+        if self._log_file is not None:
+            self._log_file.close()
+            self._log_file = None
+        logging.getLogger("kachaka_lidar_control").removeHandler(self._bridge)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the simulator node until SIGINT or SIGTERM."""
+    ensure_isolated_env()
+    args = list(sys.argv if argv is None else argv)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def _handle(signum: int, frame: FrameType | None) -> None:
+        del signum, frame
+        stop.set()
+
+    signal.signal(signal.SIGINT, _handle)
+    signal.signal(signal.SIGTERM, _handle)
+    try:
+        node = SimNode()
+    except WorldError as exc:
+        rclpy.logging.get_logger(NODE_NAME).error(f"cannot start: {exc}")
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        node.get_logger().info(
+            f"shutting down after {node.sim.time:.1f} s: distance {node.sim.distance:.2f} m, "
+            f"{len(node.sim.collisions)} collision(s)")
+        node.close()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
