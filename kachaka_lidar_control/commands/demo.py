@@ -247,6 +247,10 @@ def _report(args: argparse.Namespace, world: World, files: dict[str, Path], t_st
             t_end: float, bad: dict[str, int]) -> int:
     samples = _read_jsonl(files["truth"])
     audit = _read_jsonl(files["audit"])
+    # The controller may act before its ready line is seen (the log is polled): the run starts at
+    # whichever came first.
+    stamps = [float(r["time"]) for r in audit if "time" in r]
+    t_start = min([t_start, *stamps])
     summary, poses, states, collisions = reduce_run(samples, audit, t_start, t_end)
     if poses.shape[0] == 0:
         _say(f"demo failed: no trajectory samples in {files['truth']} (see {files['sim_log']})")
