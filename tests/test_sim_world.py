@@ -47,6 +47,7 @@ def test_shapes_mapping_builds_every_kind() -> None:
         "circles": [[1, 1, 0.2]],
         "polylines": [[[0, 0], [0, 1], [1, 1]]],
         "polygons": [[[10, 10], [11, 10], [11, 11]]],
+        "labels": [{"text": "here", "at": [1, 2]}],
     })
     assert world.segments.shape == (1 + 4 + 2 + 3, 4)
     assert world.circles.shape == (1, 3)
@@ -54,6 +55,7 @@ def test_shapes_mapping_builds_every_kind() -> None:
     assert world.goal == (3.0, 4.0)
     assert not world.segments.flags.writeable
     assert world.bounds == (0.0, 0.0, 11.0, 11.0)
+    assert world.labels == (("here", 1.0, 2.0), ("sofa", 5.0, 5.0))
 
 
 def test_box_segments_are_the_rotated_rectangle() -> None:

@@ -49,6 +49,9 @@ def _draw_world(ax: Any, world: World) -> None:
     for x, y, r in world.circles:
         ax.add_patch(Circle((x, y), r, facecolor="#8c8c8c", edgecolor="#333333",
                             linewidth=0.8, zorder=2))
+    for text, x, y in world.labels:
+        ax.text(x, y, text.replace("_", " "), ha="center", va="center", fontsize=8,
+                color="#555555", zorder=2)
     if world.goal is not None:
         ax.add_patch(Circle(world.goal, 1.0, facecolor="#ffd70033", edgecolor="#b8860b",
                             linestyle="--", zorder=1))

@@ -72,6 +72,7 @@ class World:
         start: the default start pose of the robot's ``base_link``.
         goal: goal position ``(x, y)`` [m] for goal tasks, or None for free exploration.
         description: one line for listings and plots.
+        labels: ``(text, x, y)`` names of things for pictures (no effect on the simulation).
     """
 
     name: str
@@ -80,6 +81,7 @@ class World:
     start: Pose2D = ORIGIN
     goal: tuple[float, float] | None = None
     description: str = ""
+    labels: tuple[tuple[str, float, float], ...] = ()
 
     def __post_init__(self) -> None:
         circles = _frozen(self.circles, 3, f"world {self.name!r} circles")
@@ -114,7 +116,8 @@ class World:
 
     def with_start(self, start: Pose2D) -> World:
         """A copy of this world with another start pose."""
-        return World(self.name, self.circles, self.segments, start, self.goal, self.description)
+        return World(self.name, self.circles, self.segments, start, self.goal, self.description,
+                     self.labels)
 
 
 def box_segments(
@@ -177,6 +180,14 @@ def _pose(value: Any, what: str) -> Pose2D:
     return Pose2D(x, y, yaw)
 
 
+def _label(entry: Any, i: int) -> tuple[str, float, float]:
+    what = f"labels[{i}]"
+    if not isinstance(entry, Mapping) or set(entry) != {"text", "at"}:
+        raise WorldError(f"{what}: expected {{text: str, at: [x, y]}}, got {entry!r}")
+    x, y = _number_list(entry["at"], 2, f"{what}.at")
+    return (str(entry["text"]), x, y)
+
+
 def _box(entry: Any, i: int) -> FloatArray:
     what = f"boxes[{i}]"
     if not isinstance(entry, Mapping):
@@ -191,7 +202,7 @@ def _box(entry: Any, i: int) -> FloatArray:
 
 
 _KEYS = {"name", "description", "start", "goal", "segments", "boxes", "circles", "polylines",
-         "polygons"}
+         "polygons", "labels"}
 
 
 def world_from_mapping(data: Mapping[str, Any], name: str = "world") -> World:
@@ -206,7 +217,8 @@ def world_from_mapping(data: Mapping[str, Any], name: str = "world") -> World:
     - ``boxes``: list of ``{center: [x, y], size: [width, depth], yaw: rad, label: str}``;
     - ``circles``: list of ``[x, y, radius]``;
     - ``polylines``: list of point lists (open chains of walls);
-    - ``polygons``: list of point lists (closed outlines: rooms, furniture).
+    - ``polygons``: list of point lists (closed outlines: rooms, furniture);
+    - ``labels``: list of ``{text: str, at: [x, y]}`` for pictures (a box's ``label`` is one too).
 
     Raises:
         WorldError: for unknown keys, malformed entries or a world without obstacles.
@@ -218,10 +230,14 @@ def world_from_mapping(data: Mapping[str, Any], name: str = "world") -> World:
         raise WorldError(f"world {name!r}: unknown keys {sorted(unknown)}; known: {sorted(_KEYS)}")
     name = str(data.get("name", name))
     parts: list[FloatArray] = [np.zeros((0, 4))]
+    labels = [_label(entry, i) for i, entry in enumerate(data.get("labels") or [])]
     for i, seg in enumerate(data.get("segments") or []):
         parts.append(np.array([_number_list(seg, 4, f"segments[{i}]")]))
     for i, entry in enumerate(data.get("boxes") or []):
         parts.append(_box(entry, i))
+        if "label" in entry:
+            cx, cy = _number_list(entry.get("center"), 2, f"boxes[{i}].center")
+            labels.append((str(entry["label"]), cx, cy))
     for key, closed in (("polylines", False), ("polygons", True)):
         for i, pts in enumerate(data.get(key) or []):
             if not isinstance(pts, list):
@@ -239,7 +255,7 @@ def world_from_mapping(data: Mapping[str, Any], name: str = "world") -> World:
         gx, gy = _number_list(goal_value, 2, "goal")
         goal = (gx, gy)
     return World(name, np.array(circles).reshape(-1, 3), segments, start, goal,
-                 str(data.get("description", "")))
+                 str(data.get("description", "")), tuple(labels))
 
 
 def load_world_file(path: str | Path) -> World:
