@@ -6,7 +6,12 @@ minima, and ``Simulator.step(command, 0.1)`` (10 ms kinematic and collision sub-
 median and p99 wall time of one scan, of one full 0.1 s cycle, and the real-time factor
 ``simulated seconds / wall seconds``. Bounded: the default run takes a few seconds.
 
-Usage: ``python benchmarks/bench_sim.py [--seconds 60] [--rays 400] [--worlds room barn:0]``
+A second table times the closed loop without ROS (``sim.episode.run_episode``: the supervisor core
+deciding on every scan, ticks at 10 Hz, the simulator), which is what the scenario tests and the
+planner benchmarks run.
+
+Usage: ``python benchmarks/bench_sim.py [--seconds 60] [--rays 400] [--worlds room barn:0]
+[--episodes room barn:0]``
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import numpy as np
 
 from kachaka_lidar_control.estimation import sector_minima
 from kachaka_lidar_control.sim import LidarConfig, Simulator, load_world
+from kachaka_lidar_control.sim.episode import EpisodeConfig, run_episode
 from kachaka_lidar_control.types import Command
 
 PERIOD = 0.1
@@ -74,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rays", type=int, default=400)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--worlds", nargs="+", default=["room", "corridor", "barn:0"])
+    parser.add_argument("--episodes", nargs="*", default=["room", "barn:0"],
+                        help="worlds for the closed-loop table (none: skip it)")
     args = parser.parse_args(argv)
     print(f"# {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, "
           f"{args.seconds:g} simulated s per world, {args.rays} rays, scan at 10 Hz")
@@ -85,6 +93,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {name} | {r['obstacles']:.0f} | {1e3 * r['scan_median']:.3f} "
               f"({1e3 * r['scan_p99']:.3f}) | {1e3 * r['cycle_median']:.3f} "
               f"({1e3 * r['cycle_p99']:.3f}) | {r['realtime']:.0f} |")
+    if args.episodes:
+        print()
+        print("| closed loop (run_episode, planner reactive) | outcome | simulated [s] | wall [s] "
+              "| on_scan median (max) [ms] | x real time |")
+        print("|---|---|---|---|---|---|")
+    for name in args.episodes:
+        t0 = time.perf_counter()
+        e = run_episode(name, "reactive", args.seed, lidar=LidarConfig(rays=args.rays),
+                        episode=EpisodeConfig(duration=args.seconds), record_trajectory=False)
+        wall = time.perf_counter() - t0
+        print(f"| {name} | {e.outcome} | {e.sim_time:.1f} | {wall:.2f} | "
+              f"{1e3 * e.decide_time_median:.3f} ({1e3 * e.decide_time_max:.3f}) | "
+              f"{e.sim_time / wall:.0f} |")
     return 0
 
 
