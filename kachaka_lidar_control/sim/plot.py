@@ -43,7 +43,7 @@ def _body(pose: Pose2D, footprint: Footprint) -> npt.NDArray[np.float64]:
     return local @ np.array([[c, s], [-s, c]]) + np.array([pose.x, pose.y])
 
 
-def _draw_world(ax: Any, world: World) -> None:
+def _draw_world(ax: Any, world: World, goal_radius: float) -> None:
     segs = world.segments.reshape(-1, 2, 2)
     ax.add_collection(LineCollection(list(segs), colors="#333333", linewidths=2.0, zorder=2))
     for x, y, r in world.circles:
@@ -53,7 +53,7 @@ def _draw_world(ax: Any, world: World) -> None:
         ax.text(x, y, text.replace("_", " "), ha="center", va="center", fontsize=8,
                 color="#555555", zorder=2)
     if world.goal is not None:
-        ax.add_patch(Circle(world.goal, 1.0, facecolor="#ffd70033", edgecolor="#b8860b",
+        ax.add_patch(Circle(world.goal, goal_radius, facecolor="#ffd70033", edgecolor="#b8860b",
                             linestyle="--", zorder=1))
         ax.plot(*world.goal, marker="*", color="#b8860b", markersize=14, zorder=5)
 
@@ -67,6 +67,7 @@ def plot_trajectory(
     collisions: Sequence[Pose2D] = (),
     title: str = "",
     footprint: Footprint = KACHAKA_FOOTPRINT,
+    goal_radius: float = 1.0,
 ) -> Path:
     """Draw a run and save it as a PNG.
 
@@ -78,6 +79,7 @@ def plot_trajectory(
         collisions: poses where the body touched an obstacle (marked with a red X and outline).
         title: figure title.
         footprint: the body drawn at the start and the end.
+        goal_radius: radius [m] of the success circle drawn around the goal.
 
     Returns:
         The written file's path.
@@ -89,6 +91,10 @@ def plot_trajectory(
     if p.shape[0]:
         xmin, xmax = min(xmin, p[:, 0].min()), max(xmax, p[:, 0].max())
         ymin, ymax = min(ymin, p[:, 1].min()), max(ymax, p[:, 1].max())
+    if world.goal is not None:
+        gx, gy = world.goal
+        xmin, xmax = min(xmin, gx - goal_radius), max(xmax, gx + goal_radius)
+        ymin, ymax = min(ymin, gy - goal_radius), max(ymax, gy + goal_radius)
     margin = 0.3
     # Size the figure to the world's aspect ratio (plus room for the legend on the right).
     aspect = (ymax - ymin + 2 * margin) / max(xmax - xmin + 2 * margin, 1e-6)
@@ -97,7 +103,7 @@ def plot_trajectory(
     fig = Figure(figsize=(width + 2.2, height), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    _draw_world(ax, world)
+    _draw_world(ax, world, goal_radius)
     if p.shape[0] >= 2:
         segs = np.stack((p[:-1, :2], p[1:, :2]), axis=1)
         colours = [STATE_COLOURS.get(s, _OTHER) for s in states[:-1]]
@@ -129,8 +135,12 @@ def plot_trajectory(
                if s in set(states)]
     handles.append(Line2D([], [], color="#2ca02c", marker="s", lw=0, markersize=9,
                           markerfacecolor="#2ca02c55", label="start"))
+    end_label = f"end ({states[-1]})" if len(states) else "end"
     handles.append(Line2D([], [], color="black", marker="s", lw=0, markersize=9,
-                          markerfacecolor="#1f1f1f44", label="end"))
+                          markerfacecolor="#1f1f1f44", label=end_label))
+    if world.goal is not None:
+        handles.append(Line2D([], [], color="#b8860b", marker="*", lw=0, markersize=12,
+                              label=f"goal ({goal_radius:g} m radius)"))
     if collisions:
         handles.append(Line2D([], [], color="red", marker="X", lw=0, markersize=10,
                               label=f"collision ({len(collisions)})"))
