@@ -12,6 +12,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -128,6 +129,13 @@ def test_sim_node_publishes_kachaka_scans_and_odometry_and_reports_a_collision(
             assert near
             assert min(near) == pytest.approx(0.75, abs=0.05)
         assert len({len(m.ranges) for m in scans}) >= 2          # the count varies
+        # Sensor-data QoS on the publisher side, and the simulated 10 Hz rate.
+        info = probe.node.get_publishers_info_by_topic("/kachaka/lidar/scan")
+        assert [i.qos_profile.reliability for i in info] == [ReliabilityPolicy.BEST_EFFORT]
+        assert probe.wait_for(lambda: len(probe.scans) >= 15, 10.0)
+        with probe.lock:
+            stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in probe.scans]
+        assert float(np.median(np.diff(stamps))) == pytest.approx(0.1, abs=0.01)
         # Drive into the panel: the base stops at contact and the node reports it.
         probe.drive(0.3, 4.0)
         assert probe.wait_for(lambda: len(probe.collisions) >= 1, 5.0), node.output()
