@@ -7,7 +7,8 @@ stops both with SIGINT (the controller publishes a zero Twist on the way out), t
 
 - ``DIR/trajectory.png``: the world, the path coloured by supervisor state, collisions, start, end;
 - ``DIR/audit.jsonl``: the controller's audit trail (its ``audit_log`` parameter);
-- ``DIR/summary.json``: distance, collisions, time per state, transitions, minimum clearance;
+- ``DIR/summary.json``: distance, collisions, time per state, transitions, minimum clearance (and,
+  for a world with a goal, the final distance to it and whether the robot came within 1 m);
 - ``DIR/sim_trajectory.jsonl``, ``DIR/sim.log``, ``DIR/controller.log``: the raw material;
 
 and prints a short summary. The supervisor state along the path comes from the audit trail (the
@@ -51,6 +52,7 @@ from kachaka_lidar_control.types import Pose2D
 STARTUP_TIMEOUT = 30.0
 STOP_TIMEOUT = 10.0
 READY_MARK = "started:"
+GOAL_RADIUS = 1.0  # [m] the BARN success radius, for worlds with a goal
 
 
 def _say(text: str) -> None:
@@ -256,6 +258,10 @@ def _report(args: argparse.Namespace, world: World, files: dict[str, Path], t_st
         _say(f"demo failed: no trajectory samples in {files['truth']} (see {files['sim_log']})")
         return 1
     d = summary.to_dict()
+    if world.goal is not None:
+        gaps = np.hypot(poses[:, 0] - world.goal[0], poses[:, 1] - world.goal[1])
+        d.update({"goal": list(world.goal), "goal_distance_m": float(gaps[-1]),
+                  "goal_reached": bool(gaps.min() <= GOAL_RADIUS)})
     d.update({"world": world.name, "planner": args.planner, "seed": args.seed,
               "requested_duration_s": args.duration, "audit_records": len(audit),
               "collision_poses": [[c.x, c.y, c.yaw] for c in collisions],

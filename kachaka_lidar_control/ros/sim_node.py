@@ -9,6 +9,8 @@ time follows the node's clock: every callback first advances the simulator to "n
   (geometry_msgs/PoseStamped) at ``odom_rate``; the simulated odometry is the true pose (no drift);
 - subscribes ``cmd_vel_topic`` (geometry_msgs/Twist, best effort, keep last 5; a reliable publisher
   still connects): the base holds each command for ``base.command_hold`` = 0.3 s;
+- publishes the world's goal, if it has one, on ``goal_topic`` (geometry_msgs/PoseStamped in the
+  odometry frame, once a second) so that goal-directed planners get it;
 - reports each contact as a WARN log line starting ``COLLISION`` and as JSON on ``~/collision``
   (std_msgs/String, reliable, transient local, depth 100);
 - optionally appends truth samples (and collision events, ``"event": "collision"``) to
@@ -52,6 +54,7 @@ from kachaka_lidar_control.ros.sim_conversions import odometry_msg, pose_stamped
 from kachaka_lidar_control.sim.node_config import SimNodeConfig, sim_groups
 from kachaka_lidar_control.sim.simulator import Simulator
 from kachaka_lidar_control.sim.world import World, WorldError, load_world
+from kachaka_lidar_control.types import Pose2D
 
 NODE_NAME = "kachaka_sim"
 SENSOR_QOS = QoSProfile(
@@ -89,6 +92,10 @@ class SimNode(Node):
         self.truth_pub = self.create_publisher(PoseStamped, "~/truth", 10)
         self.collision_pub = self.create_publisher(String, "~/collision", EVENT_QOS)
         self.create_subscription(Twist, cfg.cmd_vel_topic, self._on_cmd_vel, SENSOR_QOS)
+        if self.world.goal is not None and cfg.goal_topic:
+            # Re-sent every second: a controller that starts later still gets it.
+            self.goal_pub = self.create_publisher(PoseStamped, cfg.goal_topic, 10)
+            self.create_timer(1.0, self._publish_goal)
         lidar = self.sim.lidar
         self.create_timer(1.0 / cfg.step_rate, self._catch_up)
         self.create_timer(1.0 / lidar.rate, self._publish_scan)
@@ -143,6 +150,12 @@ class SimNode(Node):
                 "collisions": len(self.sim.collisions), "distance": self.sim.distance,
             }
             self._log_file.write(json.dumps(sample) + "\n")
+
+    def _publish_goal(self) -> None:
+        assert self.world.goal is not None
+        gx, gy = self.world.goal
+        self.goal_pub.publish(pose_stamped_msg(Pose2D(gx, gy, 0.0), self._now(),
+                                               self.config.odom_frame))
 
     def _report_collisions(self) -> None:
         events = self.sim.collisions
