@@ -194,3 +194,23 @@ def test_demo_over_dds_moves_without_collision_and_audits_transitions(tmp_path: 
     # The controller stopped cleanly (its audit trail ends with an END record).
     assert audit[-1]["kind"] == "end"
     assert "wrote" in proc.stdout
+
+
+def test_sim_node_hands_the_world_goal_to_a_late_subscriber(context: Context,
+                                                             tmp_path: Path) -> None:
+    from geometry_msgs.msg import PoseStamped
+
+    node = NodeProcess(sim_argv("-p", "world:=corridor"), tmp_path / "sim.log").start()
+    probe = SimProbe(context)
+    try:
+        assert probe.wait_for(lambda: len(probe.scans) >= 3, 20.0), node.output()
+        goals: list[PoseStamped] = []
+        probe.node.create_subscription(PoseStamped, "/goal_pose", goals.append, 10)
+        assert probe.wait_for(lambda: len(goals) >= 1, 5.0), node.output()
+        assert (goals[0].pose.position.x, goals[0].pose.position.y) == pytest.approx((6.0, 3.8))
+        assert goals[0].header.frame_id == "odom"
+        probe.wait_for(lambda: False, 1.0)
+        assert len(goals) == 1                      # once per subscriber, not a stream
+    finally:
+        probe.close()
+        assert node.stop() == 0

@@ -10,7 +10,7 @@ time follows the node's clock: every callback first advances the simulator to "n
 - subscribes ``cmd_vel_topic`` (geometry_msgs/Twist, best effort, keep last 5; a reliable publisher
   still connects): the base holds each command for ``base.command_hold`` = 0.3 s;
 - publishes the world's goal, if it has one, on ``goal_topic`` (geometry_msgs/PoseStamped in the
-  odometry frame, once a second) so that goal-directed planners get it;
+  odometry frame) each time a new subscriber matches, so that goal-directed planners get it;
 - reports each contact as a WARN log line starting ``COLLISION`` and as JSON on ``~/collision``
   (std_msgs/String, reliable, transient local, depth 100);
 - optionally appends truth samples (and collision events, ``"event": "collision"``) to
@@ -93,9 +93,11 @@ class SimNode(Node):
         self.collision_pub = self.create_publisher(String, "~/collision", EVENT_QOS)
         self.create_subscription(Twist, cfg.cmd_vel_topic, self._on_cmd_vel, SENSOR_QOS)
         if self.world.goal is not None and cfg.goal_topic:
-            # Re-sent every second: a controller that starts later still gets it.
+            # Sent whenever a new subscriber has matched, so a controller that starts later gets
+            # it once (a volatile subscriber never sees samples published before it matched).
             self.goal_pub = self.create_publisher(PoseStamped, cfg.goal_topic, 10)
-            self.create_timer(1.0, self._publish_goal)
+            self._goal_subscribers = 0
+            self.create_timer(0.2, self._publish_goal)
         lidar = self.sim.lidar
         self.create_timer(1.0 / cfg.step_rate, self._catch_up)
         self.create_timer(1.0 / lidar.rate, self._publish_scan)
@@ -153,6 +155,11 @@ class SimNode(Node):
 
     def _publish_goal(self) -> None:
         assert self.world.goal is not None
+        count = self.goal_pub.get_subscription_count()
+        new_subscriber = count > self._goal_subscribers
+        self._goal_subscribers = count
+        if not new_subscriber:
+            return
         gx, gy = self.world.goal
         self.goal_pub.publish(pose_stamped_msg(Pose2D(gx, gy, 0.0), self._now(),
                                                self.config.odom_frame))

@@ -47,8 +47,8 @@ class SimNodeConfig(Validated):
     cmd_vel_topic: str = param("/kachaka/manual_control/cmd_vel", "Twist input topic",
                                read_only=True)
     goal_topic: str = param(
-        "/goal_pose", "PoseStamped on which the world's goal (if it has one) is published once a "
-        "second, in the odometry frame (empty: never)", read_only=True,
+        "/goal_pose", "PoseStamped on which the world's goal (if it has one) is published, in "
+        "the odometry frame, whenever a new subscriber matches (empty: never)", read_only=True,
     )
     laser_frame: str = param("laser", "frame_id of the scans", read_only=True)
     odom_frame: str = param("odom", "frame_id of the odometry (the world frame)",
