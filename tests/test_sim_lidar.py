@@ -171,3 +171,41 @@ if __name__ == "__main__":
         arrays[f"increment_{k}"] = np.asarray(scan.angle_increment)
     GOLDEN.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(GOLDEN, **arrays)
+
+
+def _distance_to_obstacles(world: World, points: np.ndarray) -> np.ndarray:
+    """Distance from each point to the nearest obstacle boundary (circle rim or segment)."""
+    out = np.full(points.shape[0], np.inf)
+    c = world.circles
+    if c.shape[0]:
+        d = np.hypot(points[:, None, 0] - c[None, :, 0], points[:, None, 1] - c[None, :, 1])
+        out = np.minimum(out, np.abs(d - c[None, :, 2]).min(axis=1))
+    s = world.segments
+    if s.shape[0]:
+        a, e = s[:, :2], s[:, 2:] - s[:, :2]
+        w = points[:, None, :] - a[None, :, :]
+        u = np.clip((w * e).sum(-1) / (e * e).sum(-1), 0.0, 1.0)
+        out = np.minimum(out, np.linalg.norm(w - u[..., None] * e, axis=-1).min(axis=1))
+    return out
+
+
+@pytest.mark.parametrize("name", ["room", "corridor", "dead_end"])
+def test_every_noise_free_reading_ends_on_an_obstacle(name: str) -> None:
+    world = builtin_world(name)
+    rng = np.random.default_rng(5)
+    xmin, ymin, xmax, ymax = world.bounds
+    for _ in range(20):
+        pose = Pose2D(rng.uniform(xmin, xmax), rng.uniform(ymin, ymax), rng.uniform(-3, 3))
+        scan = simulate_scan(world, pose, EXACT, rng)
+        n = scan.ranges.size
+        angles = laser_angles(n, EXACT) + EXACT.mount_yaw + pose.yaw
+        ox = pose.x + EXACT.mount_x * math.cos(pose.yaw)
+        oy = pose.y + EXACT.mount_x * math.sin(pose.yaw)
+        hit = scan.ranges > 0.0
+        pts = np.column_stack((ox + scan.ranges[hit] * np.cos(angles[hit]),
+                               oy + scan.ranges[hit] * np.sin(angles[hit])))
+        np.testing.assert_allclose(_distance_to_obstacles(world, pts), 0.0, atol=1e-9)
+        # And nothing is closer along the ray: halfway points are never on an obstacle.
+        mid = np.column_stack((ox + 0.5 * scan.ranges[hit] * np.cos(angles[hit]),
+                               oy + 0.5 * scan.ranges[hit] * np.sin(angles[hit])))
+        assert np.all(_distance_to_obstacles(world, mid) > 1e-9)
