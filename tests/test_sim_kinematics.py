@@ -69,6 +69,7 @@ def test_commands_are_clamped_to_full_scale_and_non_finite_ones_ignored() -> Non
     assert sim.velocity.linear == pytest.approx(0.3)
     sim.step(Command(math.inf, 0.0), 0.25)                # still ignored: the hold expires
     assert sim.velocity == Command(0.0, 0.0)
+    assert sim.ignored_commands == 2
 
 
 def test_turning_at_constant_speed_follows_the_circle() -> None:

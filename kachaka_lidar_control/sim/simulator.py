@@ -79,6 +79,7 @@ class Simulator:
         self._distance = 0.0
         self._collisions: list[CollisionEvent] = []
         self._in_contact = False
+        self._ignored = 0
         self._free_budget = 0.0        # [m] motion allowed before the next exact check
         self._check_now()
         if self._in_contact:
@@ -127,10 +128,22 @@ class Simulator:
                          self.world.segments)
 
     # ---- motion ----------------------------------------------------------------------------
+    @property
+    def ignored_commands(self) -> int:
+        """Non-finite commands received (and ignored) so far."""
+        return self._ignored
+
     def command(self, command: Command) -> None:
-        """Deliver a velocity command at the current time (the base holds it for 0.3 s)."""
+        """Deliver a velocity command at the current time (the base holds it for 0.3 s).
+
+        A non-finite command is ignored (the previous one runs out its hold); the first is logged
+        as a warning, later ones at debug level so a broken publisher cannot flood the log.
+        """
         if not command.is_finite():
-            _LOG.warning("ignoring non-finite command %s", command)
+            self._ignored += 1
+            level = logging.WARNING if self._ignored == 1 else logging.DEBUG
+            _LOG.log(level, "ignoring non-finite command (%s, %s) [%d so far]", command.linear,
+                     command.angular, self._ignored)
         self._state = accept_command(self._state, command, self._time, self.base)
 
     def step(self, command: Command | None, dt: float) -> None:
