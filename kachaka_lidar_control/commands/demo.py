@@ -64,7 +64,9 @@ def add_parser(subparsers: Any) -> None:
     """Register ``demo`` and its arguments."""
     p = subparsers.add_parser(
         "demo", help="drive a simulated Kachaka with the controller over DDS (no robot needed)",
-        description=__doc__.split("\n\n")[0] if __doc__ else None,
+        description="Run the simulated Kachaka (kachaka_sim) and the controller node as two "
+        "processes over an isolated DDS graph, then write DIR/trajectory.png, DIR/audit.jsonl "
+        "and DIR/summary.json and print a short summary.",
     )
     p.add_argument("--world", default=DEFAULT_WORLD,
                    help=f"built-in world ({', '.join(BUILTIN_WORLDS)}), barn:N, or a .yaml/.json "
