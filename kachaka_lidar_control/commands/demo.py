@@ -16,7 +16,8 @@ state at a sample is the target of the last transition before it; STOP before th
 path and the clearance from the simulator's truth log, both stamped with the same system clock.
 
 Exit status: 0 when both nodes ran and stopped cleanly and the files were written; 1 when a node
-failed (its log is named); 2 for a bad argument (unknown world or planner).
+failed (its log is named); 2 for a bad argument (unknown world or planner); 130 after Ctrl+C
+(the files are still written for the part that ran).
 """
 
 from __future__ import annotations
@@ -134,6 +135,23 @@ def _wait_ready(procs: Sequence[_Proc], timeout: float) -> str | None:
     return f"not ready after {timeout:g} s (see the logs in {procs[0].log_path.parent})"
 
 
+def _run_window(procs: Sequence[_Proc], duration: float) -> tuple[str | None, bool]:
+    """Wait ``duration`` [s] while both nodes run; return (problem, interrupted by Ctrl+C)."""
+    end = time.monotonic() + duration
+    try:
+        while time.monotonic() < end:
+            time.sleep(0.2)
+            for p in procs:
+                if p.proc.poll() is not None:
+                    return (f"{p.name} exited early with status {p.proc.returncode} "
+                            f"(see {p.log_path})"), False
+    except KeyboardInterrupt:
+        # The terminal sent SIGINT to the nodes too; they stop by themselves. Report what ran.
+        _say("demo: interrupted; stopping the nodes and writing what ran so far")
+        return None, True
+    return None, False
+
+
 def _read_jsonl(path: Path) -> list[dict[str, Any]]:
     if not path.exists():
         return []
@@ -225,15 +243,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         problem = _wait_ready(procs, STARTUP_TIMEOUT)
         t_start = time.time()
+        interrupted = False
         if problem is None:
-            _say(f"demo: both nodes up; running for {args.duration:g} s ...")
-            end = time.monotonic() + args.duration
-            while time.monotonic() < end and problem is None:
-                time.sleep(0.2)
-                for p in procs:
-                    if p.proc.poll() is not None:
-                        problem = f"{p.name} exited early with status {p.proc.returncode} " \
-                                  f"(see {p.log_path})"
+            _say(f"demo: both nodes up; running for {args.duration:g} s (Ctrl+C ends it early) ...")
+            problem, interrupted = _run_window(procs, args.duration)
         t_end = time.time()
     finally:
         # The controller first: its zero Twist must reach a simulator that is still running.
@@ -244,7 +257,8 @@ def run(args: argparse.Namespace) -> int:
         _say(f"demo failed: {problem}")
         return 1
     bad = {k: v for k, v in codes.items() if v != 0}
-    return _report(args, world, files, t_start, t_end, bad)
+    status = _report(args, world, files, t_start, t_end, bad)
+    return 130 if interrupted and status == 0 else status
 
 
 def _report(args: argparse.Namespace, world: World, files: dict[str, Path], t_start: float,
