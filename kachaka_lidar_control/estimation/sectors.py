@@ -7,7 +7,7 @@ the per-ray loop of ``spec/policy.md``:
    accumulation) and the robot bearing ``phi_i = wrap(theta_i + laser_yaw)`` in ``[-pi, pi)``;
 2. a reading ``r`` is skipped when ``r == 0.0`` or ``r < range_min``;
 3. front is ``-h <= phi <= h``, right ``-pi <= phi < -h``, left ``h < phi <= pi``, with ``h`` the
-   front half-angle;
+   front half-angle, tested in that order (a ray belongs to the first sector that contains it);
 4. each sector's distance starts at ``range_max`` and is lowered by every kept reading strictly
    below the running minimum, so NaN, +inf and values above ``range_max`` never lower it.
 
@@ -44,19 +44,23 @@ class SectorDistances:
 
 def ray_bearings(n: int, angle_min: float, angle_increment: float, laser_yaw: float) -> FloatArray:
     """Robot-frame bearings [rad] of ``n`` rays, wrapped to ``[-pi, pi)`` as in policy.md."""
-    theta = angle_min + np.arange(n, dtype=np.float64) * angle_increment
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
+        theta = angle_min + np.arange(n, dtype=np.float64) * angle_increment
         return np.asarray(np.remainder(theta + laser_yaw + math.pi, 2.0 * math.pi) - math.pi)
 
 
 def sector_masks(
     bearings: FloatArray, front_half_angle: float
 ) -> tuple[BoolArray, BoolArray, BoolArray]:
-    """Masks (front, right, left) of the bearings [rad] in each sector, with the policy's bounds."""
+    """Masks (front, right, left) of the bearings [rad] in each sector, with the policy's bounds.
+
+    The sectors are tested in the policy's order (front, else right, else left), so a ray is in
+    at most one sector even for a meaningless negative half-angle, where the bounds overlap.
+    """
     with np.errstate(invalid="ignore"):
         front = (bearings >= -front_half_angle) & (bearings <= front_half_angle)
-        right = (bearings >= -math.pi) & (bearings < -front_half_angle)
-        left = (bearings > front_half_angle) & (bearings <= math.pi)
+        right = (bearings >= -math.pi) & (bearings < -front_half_angle) & ~front
+        left = (bearings > front_half_angle) & (bearings <= math.pi) & ~front & ~right
     return front, right, left
 
 
