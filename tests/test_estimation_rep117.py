@@ -223,7 +223,7 @@ def test_self_filter_margin_is_a_parameter() -> None:
     assert perceive(rear_body_scan(0.4), KACHAKA, 1.0, filtering=wide).self_filtered > 0
 
 
-# --- the per-ray REP 117 reference, on arbitrary readings ------------------------------------------
+# --- the per-ray REP 117 reference, on arbitrary readings ----------------------------------------
 
 
 def rep117_loop(ranges: list[float], rmin: float, rmax: float, fp: Footprint, margin: float,
@@ -237,7 +237,7 @@ def rep117_loop(ranges: list[float], rmin: float, rmax: float, fp: Footprint, ma
         if r == math.inf:
             counts[k] += 1
             continue
-        if r != r or r == 0.0 or r < 0.0 and r != -math.inf or r > rmax:
+        if r != r or r == 0.0 or (r < 0.0 and r != -math.inf) or r > rmax:
             continue
         d = r if r >= rmin else rmin
         x, y = laser_x + d * math.cos(phi), d * math.sin(phi)

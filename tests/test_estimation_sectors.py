@@ -109,8 +109,11 @@ def test_rays_on_the_plus_minus_pi_and_front_bounds() -> None:
         ranges, -math.pi, math.pi / 2, 0.0, 10.0, 0.0, math.pi / 2)
 
 
+Classes = tuple[SectorClass, SectorClass, SectorClass]
+
+
 def policy_classes(front: float, right: float, left: float, counts: tuple[int, int, int],
-                   threshold: float, min_valid: int) -> tuple[SectorClass, SectorClass, SectorClass]:
+                   threshold: float, min_valid: int) -> Classes:
     """policy.md's comparisons, plus "too few valid readings is UNKNOWN"."""
     def side(d: float, c: int) -> SectorClass:
         if c < min_valid:
@@ -208,6 +211,8 @@ def test_every_intel_scan_in_the_default_mode_is_processed_soundly(
             assert math.isfinite(d)
             if c >= geometry.min_valid_rays:
                 assert d <= m + cfg.noise
+            if cls is SectorClass.CLEAR:
+                assert d >= 1.0
         if p.classes.front is SectorClass.CLEAR:
             assert p.sectors.front > 1.0
         changes += last is not None and p.classes != last
