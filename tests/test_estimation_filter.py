@@ -220,3 +220,14 @@ def test_front_obstacle_ahead_ray_alone() -> None:
     not about ignoring a close reading)."""
     p = Estimator(GEOMETRY).update(with_rays(sector_scan(3.0, 3.0, 3.0), {ahead_ray(): 0.5}), T)
     assert p.classes.front is SectorClass.BLOCKED
+
+
+def test_process_noise_is_filterpys_discrete_white_noise() -> None:
+    from filterpy.common import Q_discrete_white_noise
+
+    from kachaka_lidar_control.estimation.filtering import process_noise
+
+    for dt, var in ((0.1, 1.0), (0.037, 2.5), (1.0, 0.01)):
+        q = Q_discrete_white_noise(dim=2, dt=dt, var=var)
+        dd, dv, vv = process_noise(dt, var)
+        assert np.allclose(q, [[dd, dv], [dv, vv]], rtol=1e-12, atol=0.0)

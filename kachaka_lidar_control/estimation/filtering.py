@@ -29,7 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
 from kachaka_lidar_control.estimation.config import FilterConfig
@@ -43,6 +42,16 @@ SECTORS = 3
 # Initial standard deviation of a sector's rate of change [m/s]: the robot's full-scale speed
 # (0.3 m/s) plus a margin for a moving obstacle.
 _INITIAL_SPEED_SIGMA = 1.0
+
+
+def process_noise(dt: float, var: float) -> tuple[float, float, float]:
+    """Discrete white-noise acceleration covariance of one sector ``(q_dd, q_dv, q_vv)``.
+
+    Args:
+        dt: the prediction interval [s].
+        var: variance of the acceleration noise [m^2/s^4].
+    """
+    return var * dt**4 / 4.0, var * dt**3 / 2.0, var * dt**2
 
 
 @dataclass(frozen=True)
@@ -74,6 +83,10 @@ class SectorFilter:
         self._h = h
         self._kf.H = h.copy()
         self._kf.R = np.eye(SECTORS) * config.noise**2
+        self._d = 2 * np.arange(SECTORS)  # indices of the distances in the state
+        self._v = self._d + 1  # and of their rates of change
+        self._f = np.eye(2 * SECTORS)
+        self._q = np.zeros((2 * SECTORS, 2 * SECTORS))
         self._dt: float | None = None
         self.reset()
 
@@ -101,10 +114,13 @@ class SectorFilter:
 
     def _predict(self, dt: float) -> None:
         if dt != self._dt:
-            f = np.array([[1.0, dt], [0.0, 1.0]])
-            q = Q_discrete_white_noise(dim=2, dt=dt, var=self.config.accel_noise**2)
-            self._f = np.kron(np.eye(SECTORS), f)
-            self._q = np.kron(np.eye(SECTORS), q)
+            # Block-diagonal constant-velocity model; per sector the same matrix as filterpy's
+            # Q_discrete_white_noise(dim=2, dt, var) (a test checks), without its per-call cost.
+            q = process_noise(dt, self.config.accel_noise**2)
+            d, v = self._d, self._v
+            self._f[d, v] = dt
+            self._q[d, d], self._q[d, v] = q[0], q[1]
+            self._q[v, d], self._q[v, v] = q[1], q[2]
             self._dt = dt
         self._kf.predict(F=self._f, Q=self._q)
 

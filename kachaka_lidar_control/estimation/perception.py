@@ -33,9 +33,8 @@ from kachaka_lidar_control.estimation.filtering import SectorFilter
 from kachaka_lidar_control.estimation.readings import (
     RayGeometry,
     Readings,
+    both_readings,
     geometry_key,
-    reference_readings,
-    rep117_readings,
 )
 from kachaka_lidar_control.estimation.scan import Scan, validate_scan
 from kachaka_lidar_control.estimation.sectors import SectorDistances
@@ -174,10 +173,8 @@ class _Processor:
 
     def read(self, scan: Scan) -> tuple[Readings, Readings, npt.NDArray[np.float64], int, int]:
         """Reference readings, active readings, points, self-filtered and too-close counts."""
-        rays = self.rays(scan)
-        ref = reference_readings(scan.ranges, scan.range_min, scan.range_max, rays)
-        rep = rep117_readings(
-            scan.ranges, scan.range_min, scan.range_max, rays, self.footprint,
+        ref, rep = both_readings(
+            scan.ranges, scan.range_min, scan.range_max, self.rays(scan), self.footprint,
             self.filtering.self_filter_margin,
         )
         active = rep.readings if self.filtering.enabled else ref
@@ -282,8 +279,18 @@ class Estimator:
         if validate_scan(scan) is not None:
             _LOG.warning("Estimator.update got an invalid scan: treating it as blind")
             return blind_perception(scan, threshold)
+        return self._decide(scan, threshold, *self._read(scan))
+
+    def _read(self, scan: Scan) -> tuple[Readings, Readings, npt.NDArray[np.float64], int, int]:
+        """The per-ray stage: reference and active readings, points, self-filtered, too close."""
+        return self._processor.read(scan)
+
+    def _decide(
+        self, scan: Scan, threshold: float, ref: Readings, active: Readings,
+        points: npt.NDArray[np.float64], n_self: int, n_close: int,
+    ) -> Perception:
+        """The per-scan stage: Kalman filter, hysteresis and classification."""
         cfg = self.filtering
-        ref, active, points, n_self, n_close = self._processor.read(scan)
         counts = SectorCounts(*active.counts)
         measured = _distances(active.minima)
         usable = np.array(active.counts) >= self.geometry.min_valid_rays

@@ -44,23 +44,26 @@ GeometryKey = tuple[int, float, float, float, float, float]
 class RayGeometry:
     """What depends only on the ray angles, computed once per scan geometry.
 
+    Rays are kept grouped by sector (front, then right, then left, each in ray order) so that
+    every per-scan operation works on contiguous slices.
+
     Attributes:
         key: ``(n, angle_min, angle_increment, laser_yaw, front_half_angle, laser_x)``.
-        bearings: robot-frame bearing of each ray [rad], in ``[-pi, pi]``.
-        cos: cosine of each bearing.
-        sin: sine of each bearing.
-        order: ray indices grouped by sector: front, then right, then left (rays in no sector,
-            possible only for non-finite bearings, are left out).
+        order: ray indices grouped by sector (rays in no sector, possible only for non-finite
+            bearings, are left out).
         bounds: ``(0, a, b, c)``: ``order[0:a]`` is front, ``order[a:b]`` right and
             ``order[b:c]`` left.
+        bearings: robot-frame bearing [rad] of each ray of ``order``, in ``[-pi, pi]``.
+        cos: cosine of each bearing of ``order``.
+        sin: sine of each bearing of ``order``.
     """
 
     key: GeometryKey
+    order: IntArray
+    bounds: tuple[int, int, int, int]
     bearings: FloatArray
     cos: FloatArray
     sin: FloatArray
-    order: IntArray
-    bounds: tuple[int, int, int, int]
 
     @staticmethod
     def build(key: GeometryKey) -> RayGeometry:
@@ -72,9 +75,11 @@ class RayGeometry:
         a = parts[0].size
         b = a + parts[1].size
         c = b + parts[2].size
-        with np.errstate(invalid="ignore"):
-            cos, sin = np.cos(phi), np.sin(phi)
-        return RayGeometry(key, phi, cos, sin, np.concatenate(parts), (0, a, b, c))
+        order = np.concatenate(parts)
+        grouped = phi[order]
+        return RayGeometry(
+            key, order, (0, a, b, c), grouped, np.cos(grouped), np.sin(grouped)
+        )
 
 
 def geometry_key(
@@ -98,19 +103,18 @@ class Readings:
     counts: tuple[int, int, int]
 
 
-def _summarise(
-    values: FloatArray, valid: BoolArray, geometry: RayGeometry, start: float
-) -> Readings:
-    """Minimum of ``values`` (already ``start`` where not valid) and valid count per sector."""
-    grouped = values[geometry.order]
-    grouped_valid = valid[geometry.order]
-    b = geometry.bounds
-    minima = []
-    counts = []
-    for lo, hi in ((b[0], b[1]), (b[1], b[2]), (b[2], b[3])):
-        minima.append(float(grouped[lo:hi].min()) if hi > lo else start)
-        counts.append(int(np.count_nonzero(grouped_valid[lo:hi])))
-    return Readings((minima[0], minima[1], minima[2]), (counts[0], counts[1], counts[2]))
+def _summarise(values: FloatArray, valid: BoolArray, bounds: tuple[int, int, int, int],
+               start: float) -> Readings:
+    """Per-sector minimum of grouped ``values`` (``start`` where not valid) and valid count."""
+    b = bounds
+    m = [start, start, start]
+    c = [0, 0, 0]
+    for k in range(3):
+        lo, hi = b[k], b[k + 1]
+        if hi > lo:
+            m[k] = float(values[lo:hi].min())
+            c[k] = int(np.count_nonzero(valid[lo:hi]))
+    return Readings((m[0], m[1], m[2]), (c[0], c[1], c[2]))
 
 
 def reference_readings(
@@ -121,14 +125,18 @@ def reference_readings(
     A reading counts as valid when the reference keeps it and it is either within ``range_max``
     or ``+inf`` (REP 117's "nothing within range": a real observation of free space).
     """
-    r = ranges
+    return _reference(ranges[geometry.order], range_min, range_max, geometry.bounds)
+
+
+def _reference(
+    r: FloatArray, range_min: float, range_max: float, bounds: tuple[int, int, int, int]
+) -> Readings:
     with np.errstate(invalid="ignore"):
         kept = ~((r == 0.0) | (r < range_min))
-        lowers = kept & (r < range_max)
-        valid = kept & ((r <= range_max) | (r == math.inf))
         # Only readings strictly below the start can lower a minimum: NaN compares false.
-        values = np.where(lowers, r, range_max)
-    return _summarise(values, valid, geometry, range_max)
+        values = np.where(kept & (r < range_max), r, range_max)
+        valid = kept & ((r <= range_max) | (r == math.inf))
+    return _summarise(values, valid, bounds, range_max)
 
 
 @dataclass(frozen=True)
@@ -137,7 +145,8 @@ class Rep117:
 
     Attributes:
         readings: sector minima [m] and valid counts.
-        points: ``(N, 2)`` robot-frame obstacle points [m] (x forward, y left).
+        points: ``(N, 2)`` robot-frame obstacle points [m] (x forward, y left), grouped by
+            sector (front, right, left) and in ray order within a sector.
         self_filtered: number of obstacle readings dropped as the robot's own body.
         too_close: number of too-close readings (``-inf`` or below ``range_min``) kept as obstacles.
     """
@@ -170,24 +179,49 @@ def rep117_readings(
         Sector minima and counts, obstacle points, and how many readings were self-filtered or
         too close.
     """
-    r = ranges
+    return _rep117(ranges[geometry.order], range_min, range_max, geometry, footprint, margin)
+
+
+def _rep117(
+    r: FloatArray, range_min: float, range_max: float, geometry: RayGeometry,
+    footprint: Footprint, margin: float,
+) -> Rep117:
     with np.errstate(invalid="ignore"):
-        measured = (r >= range_min) & (r <= range_max) & (r != 0.0)
-        too_close = ((r > 0.0) & (r < range_min)) | (r == -math.inf)
-        free = r == math.inf
+        measured = (r >= range_min) & (r <= range_max)
+        if range_min <= 0.0:
+            measured &= r != 0.0
+            too_close = r == -math.inf
+        else:
+            too_close = (r < range_min) & ((r > 0.0) | (r == -math.inf))
         obstacle = measured | too_close
-        d = np.where(too_close, range_min, np.where(measured, r, range_max))
-        x = geometry.key[5] + d * geometry.cos
+        # Too-close readings land on range_min; other non-obstacle values are never used.
+        d = np.minimum(np.maximum(r, range_min), range_max)
+        x = d * geometry.cos
+        x += geometry.key[5]
         y = d * geometry.sin
         body = (
             (x >= footprint.x_back - margin)
             & (x <= footprint.x_front)
             & (np.abs(y) <= footprint.half_width + margin)
         )
-    kept_obstacle = obstacle & ~body
-    valid = kept_obstacle | free
+        body &= obstacle
+    kept_obstacle = obstacle ^ body
+    valid = kept_obstacle | (r == math.inf)
     values = np.where(kept_obstacle, d, range_max)
-    readings = _summarise(values, valid, geometry, range_max)
+    readings = _summarise(values, valid, geometry.bounds, range_max)
     points = np.column_stack((x[kept_obstacle], y[kept_obstacle]))
-    n_too_close = int(np.count_nonzero(too_close & ~body))
-    return Rep117(readings, points, int(np.count_nonzero(obstacle & body)), n_too_close)
+    n_body = int(np.count_nonzero(body))
+    n_too_close = int(np.count_nonzero(too_close)) - int(np.count_nonzero(too_close & body))
+    return Rep117(readings, points, n_body, n_too_close)
+
+
+def both_readings(
+    ranges: FloatArray, range_min: float, range_max: float, geometry: RayGeometry,
+    footprint: Footprint, margin: float,
+) -> tuple[Readings, Rep117]:
+    """:func:`reference_readings` and :func:`rep117_readings` with one gather of the readings."""
+    r = ranges[geometry.order]
+    return (
+        _reference(r, range_min, range_max, geometry.bounds),
+        _rep117(r, range_min, range_max, geometry, footprint, margin),
+    )

@@ -1,0 +1,247 @@
+"""Per-scan estimation time: the vectorised estimator against a per-ray Python loop.
+
+The loop (:class:`LoopEstimator`) interprets every ray in plain Python — the reference minima and
+counts, REP 117 readings, the self-filter, the sector minima and counts and the obstacle points —
+and then runs the very same per-scan stage (Kalman filter, hysteresis, classification) as
+:class:`Estimator`; every timed scan's output is checked equal (points to 1e-9 m, everything else
+exactly) before any time is reported.
+
+Also measured: the per-ray stage alone, the filter step alone, one 6-state filterpy filter against
+three 2-state ones, and scans whose ray count changes every scan (no geometry cache hit).
+
+Usage::
+
+    python benchmarks/bench_estimation.py            # full run, about a minute
+    python benchmarks/bench_estimation.py --quick    # smoke run (tests), no figures worth quoting
+
+Scans are synthetic, Kachaka-shaped (angle_min -pi, full circle, laser yawed +pi/2), drawn from a
+seeded ``numpy.random.Generator``: walls 0.3-8 m, 3% zeros, 1% NaN, 1% +inf, 0.5% too close, the
+rear 40 degrees hitting the body.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from kachaka_lidar_control.estimation import (
+    Estimator,
+    FilterConfig,
+    GeometryConfig,
+    Perception,
+    Scan,
+)
+from kachaka_lidar_control.estimation.filtering import SectorFilter
+from kachaka_lidar_control.estimation.readings import Readings
+
+FloatArray = npt.NDArray[np.float64]
+SIZES = (400, 1_000, 2_000, 10_000)
+
+
+def make_scans(n: int, count: int, rng: np.random.Generator, vary: bool = False) -> list[Scan]:
+    """``count`` Kachaka-shaped scans of about ``n`` rays (``vary``: n changes every scan)."""
+    scans = []
+    for k in range(count):
+        m = n + (k % 7) - 3 if vary else n
+        inc = 2 * math.pi / m
+        r = rng.uniform(0.3, 8.0, m)
+        u = rng.random(m)
+        r[u < 0.03] = 0.0
+        r[(u >= 0.03) & (u < 0.04)] = math.nan
+        r[(u >= 0.04) & (u < 0.05)] = math.inf
+        r[(u >= 0.05) & (u < 0.055)] = 0.05
+        theta = -math.pi + np.arange(m) * inc
+        bearing = np.remainder(theta + math.pi / 2 + math.pi, 2 * math.pi) - math.pi
+        r[np.abs(bearing) > math.radians(160)] = 0.2  # the body blocks the rear
+        scans.append(Scan.from_fields(r, -math.pi, inc, 0.1, 10.0, 0.1 * k))
+    return scans
+
+
+class LoopEstimator(Estimator):
+    """The same estimator with its per-ray stage written as a plain Python loop over rays."""
+
+    def _read(self, scan: Scan) -> tuple[Readings, Readings, FloatArray, int, int]:
+        g, fp = self.geometry, self.footprint
+        margin = self.filtering.self_filter_margin
+        rmin, rmax = scan.range_min, scan.range_max
+        h = g.front_half_angle
+        ref_min, ref_cnt = [rmax] * 3, [0] * 3
+        rep_min, rep_cnt = [rmax] * 3, [0] * 3
+        # Points grouped by sector, in ray order within each (the estimator's documented order).
+        points: list[list[tuple[float, float]]] = [[], [], []]
+        n_self = n_close = 0
+        for i, r in enumerate(scan.ranges.tolist()):
+            theta = scan.angle_min + i * scan.angle_increment
+            phi = (theta + g.laser_yaw + math.pi) % (2 * math.pi) - math.pi
+            if -h <= phi <= h:
+                k = 0
+            elif -math.pi <= phi < -h:
+                k = 1
+            elif h < phi <= math.pi:
+                k = 2
+            else:
+                continue
+            # Reference semantics (policy.md).
+            if not (r == 0.0 or r < rmin):
+                if r < ref_min[k]:
+                    ref_min[k] = r
+                if r <= rmax or r == math.inf:
+                    ref_cnt[k] += 1
+            # REP 117 semantics with the self-filter.
+            if r == math.inf:
+                rep_cnt[k] += 1
+                continue
+            close = (0.0 < r < rmin) or r == -math.inf
+            if not (close or (rmin <= r <= rmax and r != 0.0)):
+                continue
+            d = rmin if close else r
+            x = g.laser_x + d * math.cos(phi)
+            y = d * math.sin(phi)
+            if fp.x_back - margin <= x <= fp.x_front and abs(y) <= fp.half_width + margin:
+                n_self += 1
+                continue
+            n_close += close
+            rep_cnt[k] += 1
+            points[k].append((x, y))
+            if d < rep_min[k]:
+                rep_min[k] = d
+        ref = Readings((ref_min[0], ref_min[1], ref_min[2]), (ref_cnt[0], ref_cnt[1], ref_cnt[2]))
+        rep = Readings((rep_min[0], rep_min[1], rep_min[2]), (rep_cnt[0], rep_cnt[1], rep_cnt[2]))
+        active = rep if self.filtering.enabled else ref
+        pts = np.array(points[0] + points[1] + points[2], dtype=np.float64).reshape(-1, 2)
+        return ref, active, pts, n_self, n_close
+
+
+def same_output(a: Perception, b: Perception) -> bool:
+    """Equal perceptions: every field exactly, the points to 1e-9 m."""
+    scalars = (a.sectors, a.raw, a.counts, a.classes, a.measured, a.closing_speed, a.gated,
+               a.self_filtered, a.too_close)
+    others = (b.sectors, b.raw, b.counts, b.classes, b.measured, b.closing_speed, b.gated,
+              b.self_filtered, b.too_close)
+    return scalars == others and a.points.shape == b.points.shape and bool(
+        np.allclose(a.points, b.points, rtol=0.0, atol=1e-9))
+
+
+def per_call(fn: Callable[[], object], budget_s: float, min_calls: int = 3) -> list[float]:
+    """Per-call times [s] of ``fn`` over about ``budget_s`` of wall time."""
+    times = []
+    deadline = time.perf_counter() + budget_s
+    while len(times) < min_calls or time.perf_counter() < deadline:
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def median_us(times: list[float]) -> float:
+    return statistics.median(times) * 1e6
+
+
+def cycling(items: list[Scan]) -> Callable[[], Scan]:
+    state = {"i": 0}
+
+    def nxt() -> Scan:
+        s = items[state["i"] % len(items)]
+        state["i"] += 1
+        return s
+
+    return nxt
+
+
+def bench_size(n: int, rng: np.random.Generator, budget: float, vary: bool) -> dict[str, float]:
+    geometry, cfg = GeometryConfig(), FilterConfig()
+    scans = make_scans(n, 40, rng, vary=vary)
+    fast, loop = Estimator(geometry, filtering=cfg), LoopEstimator(geometry, filtering=cfg)
+    for s in scans:  # same output on every scan, with the filter state evolving alike
+        a, b = fast.update(s, 1.0), loop.update(s, 1.0)
+        if not same_output(a, b):
+            raise AssertionError(f"vectorised and loop outputs differ at n={n}: {a} != {b}")
+    nxt_fast, nxt_loop, nxt_read = cycling(scans), cycling(scans), cycling(scans)
+    t_fast = median_us(per_call(lambda: fast.update(nxt_fast(), 1.0), budget))
+    t_loop = median_us(per_call(lambda: loop.update(nxt_loop(), 1.0), budget))
+    t_read = median_us(per_call(lambda: fast._read(nxt_read()), budget))
+    t_loop_read = median_us(per_call(lambda: loop._read(scans[0]), budget))
+    return {"n": n, "fast": t_fast, "loop": t_loop, "read": t_read, "loop_read": t_loop_read}
+
+
+def bench_filters(budget: float) -> tuple[float, float, float]:
+    """Median us of: SectorFilter.step, one 6-state filterpy predict+update, three 2-state ones."""
+    sf = SectorFilter(FilterConfig())
+    usable = np.ones(3, dtype=bool)
+    state = {"t": 0.0}
+
+    def step() -> None:
+        state["t"] += 0.1
+        sf.step(np.array([2.0, 1.5, 3.0]), usable, state["t"])
+
+    def make(k: int) -> KalmanFilter:
+        kf = KalmanFilter(dim_x=2 * k, dim_z=k)
+        kf.F = np.kron(np.eye(k), np.array([[1.0, 0.1], [0.0, 1.0]]))
+        kf.H = np.kron(np.eye(k), np.array([[1.0, 0.0]]))
+        kf.R = np.eye(k) * 4e-4
+        kf.Q = np.kron(np.eye(k), Q_discrete_white_noise(dim=2, dt=0.1, var=1.0))
+        return kf
+
+    one, three = make(3), [make(1) for _ in range(3)]
+    z3 = np.array([[2.0], [1.5], [3.0]])
+
+    def single() -> None:
+        one.predict()
+        one.update(z3)
+
+    def separate() -> None:
+        for kf, z in zip(three, (2.0, 1.5, 3.0), strict=True):
+            kf.predict()
+            kf.update(z)
+
+    return (median_us(per_call(step, budget)), median_us(per_call(single, budget)),
+            median_us(per_call(separate, budget)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small smoke run")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--budget", type=float, default=1.5, help="seconds per measurement")
+    args = parser.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    sizes = (400,) if args.quick else SIZES
+    budget = 0.05 if args.quick else args.budget
+    print(f"# {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, "
+          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    for vary in (False, True):
+        print(f"\n## ray count {'changing every scan' if vary else 'fixed'}"
+              " (median us per scan; the loop's output checked equal first)")
+        print("| rays | Estimator.update | per-ray loop | ratio | per-ray stage | loop stage "
+              "| stage ratio |")
+        print("|---:|---:|---:|---:|---:|---:|---:|")
+        for n in sizes:
+            r = bench_size(n, rng, budget, vary)
+            print(f"| {n:,} | {r['fast']:.0f} | {r['loop']:.0f} | {r['loop'] / r['fast']:.0f}x "
+                  f"| {r['read']:.0f} | {r['loop_read']:.0f} | "
+                  f"{r['loop_read'] / r['read']:.0f}x |")
+        if args.quick:
+            break
+    step, single, separate = bench_filters(budget)
+    print("\n## filter (median us per scan)")
+    print(f"SectorFilter.step (gate + one 6-state filterpy filter): {step:.1f}")
+    print(f"filterpy predict+update, one 6-state filter: {single:.1f}; "
+          f"three 2-state filters: {separate:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
