@@ -51,11 +51,16 @@ FloatArray = npt.NDArray[np.float64]
 SIZES = (400, 1_000, 2_000, 10_000)
 
 
-def make_scans(n: int, count: int, rng: np.random.Generator, vary: bool = False) -> list[Scan]:
-    """``count`` Kachaka-shaped scans of about ``n`` rays (``vary``: n changes every scan)."""
+def make_scans(n: int, count: int, rng: np.random.Generator, vary: str = "fixed") -> list[Scan]:
+    """``count`` Kachaka-shaped scans of about ``n`` rays.
+
+    ``vary``: "fixed" (one geometry), "cycle" (the ray count cycles over 7 values, as the
+    Kachaka's does: the geometry cache hits), "new" (the ray count and angle_min change every
+    scan: every scan misses the cache).
+    """
     scans = []
     for k in range(count):
-        m = n + (k % 7) - 3 if vary else n
+        m = n + (k % 7) - 3 if vary == "cycle" else n + k if vary == "new" else n
         inc = 2 * math.pi / m
         r = rng.uniform(0.3, 8.0, m)
         u = rng.random(m)
@@ -66,7 +71,8 @@ def make_scans(n: int, count: int, rng: np.random.Generator, vary: bool = False)
         theta = -math.pi + np.arange(m) * inc
         bearing = np.remainder(theta + math.pi / 2 + math.pi, 2 * math.pi) - math.pi
         r[np.abs(bearing) > math.radians(160)] = 0.2  # the body blocks the rear
-        scans.append(Scan.from_fields(r, -math.pi, inc, 0.1, 10.0, 0.1 * k))
+        a0 = -math.pi + (1e-9 * k if vary == "new" else 0.0)
+        scans.append(Scan.from_fields(r, a0, inc, 0.1, 10.0, 0.1 * k))
     return scans
 
 
@@ -161,7 +167,7 @@ def cycling(items: list[Scan]) -> Callable[[], Scan]:
     return nxt
 
 
-def bench_size(n: int, rng: np.random.Generator, budget: float, vary: bool) -> dict[str, float]:
+def bench_size(n: int, rng: np.random.Generator, budget: float, vary: str) -> dict[str, float]:
     geometry, cfg = GeometryConfig(), FilterConfig()
     scans = make_scans(n, 40, rng, vary=vary)
     fast, loop = Estimator(geometry, filtering=cfg), LoopEstimator(geometry, filtering=cfg)
@@ -173,7 +179,8 @@ def bench_size(n: int, rng: np.random.Generator, budget: float, vary: bool) -> d
     t_fast = median_us(per_call(lambda: fast.update(nxt_fast(), 1.0), budget))
     t_loop = median_us(per_call(lambda: loop.update(nxt_loop(), 1.0), budget))
     t_read = median_us(per_call(lambda: fast._read(nxt_read()), budget))
-    t_loop_read = median_us(per_call(lambda: loop._read(scans[0]), budget))
+    nxt_loop_read = cycling(scans)
+    t_loop_read = median_us(per_call(lambda: loop._read(nxt_loop_read()), budget))
     return {"n": n, "fast": t_fast, "loop": t_loop, "read": t_read, "loop_read": t_loop_read}
 
 
@@ -222,9 +229,11 @@ def main(argv: list[str] | None = None) -> int:
     budget = 0.05 if args.quick else args.budget
     print(f"# {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, "
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
-    for vary in (False, True):
-        print(f"\n## ray count {'changing every scan' if vary else 'fixed'}"
-              " (median us per scan; the loop's output checked equal first)")
+    titles = {"fixed": "one scan geometry",
+              "cycle": "ray count cycling over 7 values (geometry cache hits)",
+              "new": "new geometry every scan (geometry cache misses)"}
+    for vary, title in titles.items():
+        print(f"\n## {title} (median us per scan; the loop's output checked equal first)")
         print("| rays | Estimator.update | per-ray loop | ratio | per-ray stage | loop stage "
               "| stage ratio |")
         print("|---:|---:|---:|---:|---:|---:|---:|")

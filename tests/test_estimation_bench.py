@@ -18,7 +18,7 @@ def test_loop_and_vectorised_estimators_give_the_same_output(filtering: FilterCo
     rng = np.random.default_rng(3)
     fast = Estimator(GeometryConfig(), filtering=filtering)
     loop = LoopEstimator(GeometryConfig(), filtering=filtering)
-    for scan in make_scans(500, 15, rng, vary=True):
+    for scan in make_scans(500, 15, rng, vary="cycle"):
         assert same_output(fast.update(scan, 1.0), loop.update(scan, 1.0))
 
 

@@ -22,6 +22,7 @@ safety filter and the planners) always follow REP 117 with the self-filter.
 from __future__ import annotations
 
 import logging
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -31,6 +32,7 @@ import numpy.typing as npt
 from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
 from kachaka_lidar_control.estimation.filtering import SectorFilter
 from kachaka_lidar_control.estimation.readings import (
+    GeometryKey,
     RayGeometry,
     Readings,
     both_readings,
@@ -41,6 +43,8 @@ from kachaka_lidar_control.estimation.sectors import SectorDistances
 from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, Footprint
 
 _LOG = logging.getLogger(__name__)
+
+GEOMETRY_CACHE_SIZE = 16
 
 
 class SectorClass(str, Enum):
@@ -159,7 +163,9 @@ class _Processor:
         self.geometry = geometry
         self.filtering = filtering
         self.footprint = footprint
-        self._rays: RayGeometry | None = None
+        # The Kachaka's ray count changes from scan to scan, among a few values: keep the
+        # geometries of the last few, least recently used dropped first.
+        self._rays: OrderedDict[GeometryKey, RayGeometry] = OrderedDict()
 
     def rays(self, scan: Scan) -> RayGeometry:
         g = self.geometry
@@ -167,9 +173,14 @@ class _Processor:
             scan.ranges.size, scan.angle_min, scan.angle_increment, g.laser_yaw,
             g.front_half_angle, g.laser_x,
         )
-        if self._rays is None or self._rays.key != key:
-            self._rays = RayGeometry.build(key)
-        return self._rays
+        rays = self._rays.get(key)
+        if rays is None:
+            rays = self._rays[key] = RayGeometry.build(key)
+            if len(self._rays) > GEOMETRY_CACHE_SIZE:
+                self._rays.popitem(last=False)
+        else:
+            self._rays.move_to_end(key)
+        return rays
 
     def read(self, scan: Scan) -> tuple[Readings, Readings, npt.NDArray[np.float64], int, int]:
         """Reference readings, active readings, points, self-filtered and too-close counts."""

@@ -106,15 +106,21 @@ class Readings:
 def _summarise(values: FloatArray, valid: BoolArray, bounds: tuple[int, int, int, int],
                start: float) -> Readings:
     """Per-sector minimum of grouped ``values`` (``start`` where not valid) and valid count."""
-    b = bounds
-    m = [start, start, start]
-    c = [0, 0, 0]
+    a, b, c = bounds[1], bounds[2], bounds[3]
+    if 0 < a < b < c == values.size:
+        # The usual case, every sector non-empty: one reduction call per quantity.
+        idx = np.array((0, a, b))
+        m = np.minimum.reduceat(values, idx).tolist()
+        n = np.add.reduceat(valid, idx, dtype=np.intp).tolist()
+        return Readings((m[0], m[1], m[2]), (n[0], n[1], n[2]))
+    mins = [start, start, start]
+    counts = [0, 0, 0]
     for k in range(3):
-        lo, hi = b[k], b[k + 1]
+        lo, hi = bounds[k], bounds[k + 1]
         if hi > lo:
-            m[k] = float(values[lo:hi].min())
-            c[k] = int(np.count_nonzero(valid[lo:hi]))
-    return Readings((m[0], m[1], m[2]), (c[0], c[1], c[2]))
+            mins[k] = float(values[lo:hi].min())
+            counts[k] = int(np.count_nonzero(valid[lo:hi]))
+    return Readings((mins[0], mins[1], mins[2]), (counts[0], counts[1], counts[2]))
 
 
 def reference_readings(
@@ -131,11 +137,11 @@ def reference_readings(
 def _reference(
     r: FloatArray, range_min: float, range_max: float, bounds: tuple[int, int, int, int]
 ) -> Readings:
-    with np.errstate(invalid="ignore"):
-        kept = ~((r == 0.0) | (r < range_min))
-        # Only readings strictly below the start can lower a minimum: NaN compares false.
-        values = np.where(kept & (r < range_max), r, range_max)
-        valid = kept & ((r <= range_max) | (r == math.inf))
+    # (Comparisons with NaN are False and raise no floating-point warning.)
+    kept = ~((r == 0.0) | (r < range_min))
+    # Only readings strictly below the start can lower a minimum: NaN compares false.
+    values = np.where(kept & (r < range_max), r, range_max)
+    valid = kept & ((r <= range_max) | (r == math.inf))
     return _summarise(values, valid, bounds, range_max)
 
 
@@ -186,30 +192,34 @@ def _rep117(
     r: FloatArray, range_min: float, range_max: float, geometry: RayGeometry,
     footprint: Footprint, margin: float,
 ) -> Rep117:
-    with np.errstate(invalid="ignore"):
-        measured = (r >= range_min) & (r <= range_max)
-        if range_min <= 0.0:
-            measured &= r != 0.0
-            too_close = r == -math.inf
-        else:
-            too_close = (r < range_min) & ((r > 0.0) | (r == -math.inf))
-        obstacle = measured | too_close
-        # Too-close readings land on range_min; other non-obstacle values are never used.
-        d = np.minimum(np.maximum(r, range_min), range_max)
-        x = d * geometry.cos
-        x += geometry.key[5]
-        y = d * geometry.sin
-        body = (
-            (x >= footprint.x_back - margin)
-            & (x <= footprint.x_front)
-            & (np.abs(y) <= footprint.half_width + margin)
-        )
-        body &= obstacle
+    # No floating-point warning can arise: comparisons with NaN are False, and d is NaN or in
+    # [range_min, range_max], so the products below never meet inf * 0.
+    measured = (r >= range_min) & (r <= range_max)
+    if range_min <= 0.0:
+        measured &= r != 0.0
+        too_close = r == -math.inf
+    else:
+        too_close = (r < range_min) & ((r > 0.0) | (r == -math.inf))
+    obstacle = measured | too_close
+    # Too-close readings land on range_min; other non-obstacle values are never used.
+    d = np.minimum(np.maximum(r, range_min), range_max)
+    x = d * geometry.cos
+    x += geometry.key[5]
+    y = d * geometry.sin
+    body = (
+        (x >= footprint.x_back - margin)
+        & (x <= footprint.x_front)
+        & (np.abs(y) <= footprint.half_width + margin)
+    )
+    body &= obstacle
     kept_obstacle = obstacle ^ body
     valid = kept_obstacle | (r == math.inf)
     values = np.where(kept_obstacle, d, range_max)
     readings = _summarise(values, valid, geometry.bounds, range_max)
-    points = np.column_stack((x[kept_obstacle], y[kept_obstacle]))
+    n_points = int(np.count_nonzero(kept_obstacle))
+    points = np.empty((n_points, 2))
+    points[:, 0] = x[kept_obstacle]
+    points[:, 1] = y[kept_obstacle]
     n_body = int(np.count_nonzero(body))
     n_too_close = int(np.count_nonzero(too_close)) - int(np.count_nonzero(too_close & body))
     return Rep117(readings, points, n_body, n_too_close)
