@@ -22,6 +22,7 @@ rear 40 degrees hitting the body.
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import platform
 import statistics
@@ -218,12 +219,44 @@ def bench_filters(budget: float) -> tuple[float, float, float]:
             median_us(per_call(separate, budget)))
 
 
+def chattering(seeds: tuple[int, ...] = (7, 11)) -> None:
+    """Print the supervisor's transitions for the chattering scenario (docs/estimation.md).
+
+    Front 1.0 m + Gaussian noise (sigma 0.02 m), right blocked at 0.5 m, left 3 m, 60 s at 10 Hz.
+    """
+    from kachaka_lidar_control.supervisor import Supervisor, SupervisorConfig
+    from tests.test_estimation_rep117 import sector_scan
+
+    configs = {
+        "reference": FilterConfig.reference(),
+        "default (Kalman + hysteresis)": FilterConfig(),
+        "Kalman, no hysteresis": FilterConfig(hysteresis=0.0),
+        "hysteresis, no Kalman": FilterConfig(kalman=False),
+    }
+    print("| configuration | " + " | ".join(f"transitions, seed {s}" for s in seeds) + " |")
+    print("|---|" + "---:|" * len(seeds))
+    for name, cfg in configs.items():
+        counts = []
+        for seed in seeds:
+            fronts = 1.0 + np.random.default_rng(seed).normal(0.0, 0.02, 600)
+            sup = Supervisor(SupervisorConfig(), filtering=cfg)
+            states = [sup.on_scan(sector_scan(float(f), 0.5, 3.0, stamp=0.1 * k), 0.1 * k).state
+                      for k, f in enumerate(fronts)]
+            counts.append(sum(a != b for a, b in itertools.pairwise(states)))
+        print(f"| {name} | " + " | ".join(str(c) for c in counts) + " |")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small smoke run")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--budget", type=float, default=1.5, help="seconds per measurement")
+    parser.add_argument("--chattering", action="store_true",
+                        help="print the chattering transition counts instead")
     args = parser.parse_args(argv)
+    if args.chattering:
+        chattering()
+        return 0
     rng = np.random.default_rng(args.seed)
     sizes = (400,) if args.quick else SIZES
     budget = 0.05 if args.quick else args.budget
