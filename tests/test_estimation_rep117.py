@@ -270,3 +270,14 @@ def test_rep117_equals_a_per_ray_loop(ranges: list[float]) -> None:
     assert [p.counts.front, p.counts.right, p.counts.left] == counts
     assert p.points.shape == (n_points, 2)
     assert np.all(np.isfinite(p.points))
+
+
+def test_points_follow_rep117_and_the_self_filter_in_reference_mode_too() -> None:
+    scan = with_rays(rear_body_scan(0.2), {ahead_ray(): -math.inf})
+    for cfg in (DEFAULT, FilterConfig.reference()):
+        p = single(scan, cfg)
+        assert p.self_filtered > 0
+        assert p.too_close == 1
+        near = np.hypot(p.points[:, 0] - KACHAKA.laser_x, p.points[:, 1])
+        assert near.min() == pytest.approx(RANGE_MIN)  # the -inf ray, at range_min ahead
+        assert np.count_nonzero(near < 0.25) == 1  # and no body point
