@@ -124,3 +124,16 @@ def test_barn_episode_follows_the_task_rules() -> None:
         assert r.task_time == pytest.approx(8.0, abs=0.1)
         assert r.metric == 0.0
     assert r.summary.distance > 0.1
+
+
+@pytest.mark.skipif(not (BARN_DIR / "grid_files").is_dir(), reason="BARN data not here")
+@pytest.mark.parametrize("index", [0, 30])
+def test_cluttered_barn_field_is_crossed_without_collision(index: int) -> None:
+    # The reference policy does not seek the goal, but it must not hit a cylinder while it
+    # wanders among them.
+    r = run_barn(index, "reactive", 0, data_dir=BARN_DIR, episode=EpisodeConfig(goal_timeout=60.0))
+    assert r.summary.collisions == 0
+    assert r.summary.distance > 5.0
+    assert r.summary.min_clearance > 0.05
+    assert r.trajectory is not None
+    assert r.trajectory.poses[:, 1].max() > 5.1       # it entered the cylinder field

@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -338,7 +339,8 @@ def _result(w: World, planner: str, seed: int, outcome: str, sim: Simulator, sup
         goal_distance=goal_distance,
         planner_fallbacks=int(sup.counters.get("planner_fallbacks", 0)),
         filter_interventions=int(sup.counters.get("filter_interventions", 0)),
-        counters=dict(sup.counters), audit=tuple(records), trajectory=trajectory,
+        counters=MappingProxyType(dict(sup.counters)), audit=tuple(records),
+        trajectory=trajectory,
         decide_time_median=float(np.median(decide)) if decide else 0.0,
         decide_time_max=float(np.max(decide)) if decide else 0.0,
     )

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -118,7 +119,7 @@ def summarize(
         duration=float(t[-1] - t[0]) if t.size else 0.0,
         distance=path_distance(xy) if distance is None else float(distance),
         collisions=int(collisions),
-        time_in_state=time_in_state(t, states),
+        time_in_state=MappingProxyType(time_in_state(t, states)),
         transitions=int(transitions),
         min_clearance=float(c.min()) if c.size else float("inf"),
         final_state=states[-1] if len(states) else "STOP",
