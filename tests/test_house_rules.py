@@ -48,8 +48,8 @@ def test_every_module_opens_with_a_docstring() -> None:
 def test_no_print_in_library_code() -> None:
     offenders = []
     for f in sorted(PACKAGE.rglob("*.py")):
-        if f.name == "cli.py":
-            continue
+        if f.name == "cli.py" or f.parent.name == "commands":
+            continue  # command-line front ends print by design
         for node in ast.walk(ast.parse(f.read_text())):
             if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
                     and node.func.id == "print"):

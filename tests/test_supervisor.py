@@ -40,7 +40,7 @@ def _expected_event(front: SectorClass, right: SectorClass, left: SectorClass) -
         return Event.OBSTACLE_RIGHT
     if left is B:
         return Event.OBSTACLE_LEFT
-    if right is C and left is C:
+    if front is B and right is C and left is C:
         return Event.FRONT_BLOCKED
     return Event.BLIND
 
@@ -134,7 +134,7 @@ def test_front_without_valid_reading_never_forward() -> None:
     scan = _scan(0.0, 3.0, 3.0)
     decision = Supervisor().on_scan(scan, 0.0)
     assert decision.state == "STOP"
-    assert decision.event is Event.FRONT_BLOCKED
+    assert decision.event is Event.BLIND
     assert decision.perception is not None
     assert decision.perception.classes.front is SectorClass.UNKNOWN
 

@@ -172,7 +172,7 @@ class AuditListener:
             float(context.get("time", 0.0)),
             source=source.id,
             target=target.id,
-            event=event,
+            event=str(getattr(event, "id", event)),
             front=context.get("front"),
             right=context.get("right"),
             left=context.get("left"),

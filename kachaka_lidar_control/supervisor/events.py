@@ -10,8 +10,8 @@ Priority order (policy.md, rows 1-4, with "blind is not clear"):
 2. the front is CLEAR                                 -> ``path_clear``
 3. else the right is BLOCKED                          -> ``obstacle_right``
 4. else the left is BLOCKED                           -> ``obstacle_left``
-5. else both sides are CLEAR (front blocked/unknown)  -> ``front_blocked``
-6. otherwise (a side UNKNOWN, none blocked)           -> ``blind``
+5. else the front is BLOCKED and both sides CLEAR     -> ``front_blocked``
+6. otherwise (the front or a side UNKNOWN, none blocked) -> ``blind``
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ def classify(classes: SectorClasses | None, *, stale: bool) -> Event:
         return Event.OBSTACLE_RIGHT
     if classes.left is SectorClass.BLOCKED:
         return Event.OBSTACLE_LEFT
-    if classes.right is SectorClass.CLEAR and classes.left is SectorClass.CLEAR:
+    sides_clear = classes.right is SectorClass.CLEAR and classes.left is SectorClass.CLEAR
+    if classes.front is SectorClass.BLOCKED and sides_clear:
         return Event.FRONT_BLOCKED
     return Event.BLIND
