@@ -209,3 +209,19 @@ def test_every_noise_free_reading_ends_on_an_obstacle(name: str) -> None:
         mid = np.column_stack((ox + 0.5 * scan.ranges[hit] * np.cos(angles[hit]),
                                oy + 0.5 * scan.ranges[hit] * np.sin(angles[hit])))
         assert np.all(_distance_to_obstacles(world, mid) > 1e-9)
+
+
+def test_no_return_reads_zero_by_default_and_inf_on_request() -> None:
+    import numpy as np
+
+    from kachaka_lidar_control.sim.lidar import LidarConfig, simulate_scan
+    from kachaka_lidar_control.sim.world import World
+    from kachaka_lidar_control.types import Pose2D
+
+    empty = World(name="empty", circles=np.zeros((0, 3)), segments=np.zeros((0, 4)))
+    quiet = {"noise_std": 0.0, "dropout_prob": 0.0, "occluded_half_angle": 0.0}
+    rng = np.random.default_rng(3)
+    kachaka = simulate_scan(empty, Pose2D(), LidarConfig(**quiet), rng)
+    assert np.all(kachaka.ranges == 0.0)
+    rep117 = simulate_scan(empty, Pose2D(), LidarConfig(no_return="inf", **quiet), rng)
+    assert np.all(np.isposinf(rep117.ranges))

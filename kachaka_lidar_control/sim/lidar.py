@@ -65,6 +65,11 @@ class LidarConfig(Validated):
         10.0, "longest valid reading [m]; farther or no return reads 0.0", unit="m",
         minimum=0.2, maximum=100.0, assumption=True,
     )
+    no_return: str = param(
+        "zero", "what a ray with no return within range_max reads: zero (the Kachaka's invalid "
+        "reading, kachaka.md) or inf (REP 117, as Gazebo's laser reports in the BARN worlds)",
+        choices=("zero", "inf"), assumption=True,
+    )
     noise_std: float = param(
         0.01, "standard deviation of the Gaussian range noise [m]", unit="m",
         minimum=0.0, maximum=1.0, assumption=True,
@@ -149,7 +154,9 @@ def simulate_scan(world: World, pose: Pose2D, config: LidarConfig, rng: np.rando
     with np.errstate(invalid="ignore"):
         r = exact + noise
         valid = (r >= config.range_min) & (r <= config.range_max)
-    r = np.where(valid, r, 0.0)
+        far = ~(r <= config.range_max)
+    beyond = math.inf if config.no_return == "inf" else 0.0
+    r = np.where(valid, r, np.where(far, beyond, 0.0))
     if config.dropout_prob > 0.0:
         r = np.where(rng.random(n) < config.dropout_prob, 0.0, r)
     if config.occluded_half_angle > 0.0:
