@@ -7,9 +7,12 @@ stops both with SIGINT (the controller publishes a zero Twist on the way out), t
 
 - ``DIR/trajectory.png``: the world, the path coloured by supervisor state, collisions, start, end;
 - ``DIR/audit.jsonl``: the controller's audit trail (its ``audit_log`` parameter);
+- ``DIR/run.mcap``: the scan, cmd_vel, odometry and transition topics as ROS 2 messages (a third
+  process, ``ros/recorder_node.py``), for Foxglove, ``ros2 bag play`` and ``kachaka-lidar replay``;
 - ``DIR/summary.json``: distance, collisions, time per state, transitions, minimum clearance (and,
   for a world with a goal, the final distance to it and whether the robot came within 1 m);
-- ``DIR/sim_trajectory.jsonl``, ``DIR/sim.log``, ``DIR/controller.log``: the raw material;
+- ``DIR/sim_trajectory.jsonl``, ``DIR/sim.log``, ``DIR/controller.log``, ``DIR/recorder.log``:
+  the raw material;
 
 and prints a short summary. The supervisor state along the path comes from the audit trail (the
 state at a sample is the target of the last transition before it; STOP before the first), the
@@ -223,13 +226,18 @@ def run(args: argparse.Namespace) -> int:
     files = {k: out / v for k, v in (
         ("audit", "audit.jsonl"), ("truth", "sim_trajectory.jsonl"), ("png", "trajectory.png"),
         ("summary", "summary.json"), ("sim_log", "sim.log"),
-        ("controller_log", "controller.log"))}
+        ("controller_log", "controller.log"), ("mcap", "run.mcap"),
+        ("recorder_log", "recorder.log"))}
     for key in ("audit", "truth"):
         files[key].unlink(missing_ok=True)      # both nodes append: start clean
     env, claim = _child_env()
     _say(f"demo: world {world.name}, planner {args.planner}, {args.duration:g} s, "
          f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} (LOCALHOST only), output in {out}")
     py = sys.executable
+    # The recorder first, so it is subscribed before the others publish (scans are best effort).
+    rec = _start("recorder", [
+        py, "-m", "kachaka_lidar_control.ros.recorder_node", str(files["mcap"]),
+    ], files["recorder_log"], env)
     sim = _start("kachaka_sim", [
         py, "-m", "kachaka_lidar_control.ros.sim_node", "--ros-args",
         "-p", f"world:={world_spec}", "-p", f"seed:={args.seed}",
@@ -239,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
         py, "-m", "kachaka_lidar_control.ros.controller_node", "--ros-args",
         "-p", f"planner:={args.planner}", "-p", f"audit_log:={files['audit']}",
     ], files["controller_log"], env)
-    procs = [sim, ctl]
+    procs = [sim, ctl, rec]
     try:
         problem = _wait_ready(procs, STARTUP_TIMEOUT)
         t_start = time.time()
@@ -250,7 +258,7 @@ def run(args: argparse.Namespace) -> int:
         t_end = time.time()
     finally:
         # The controller first: its zero Twist must reach a simulator that is still running.
-        codes = {p.name: p.stop() for p in (ctl, sim)}
+        codes = {p.name: p.stop() for p in (ctl, sim, rec)}
         if claim is not None:
             claim.release()
     if problem is not None:
@@ -292,7 +300,7 @@ def _report(args: argparse.Namespace, world: World, files: dict[str, Path], t_st
     _say(f"demo: distance {summary.distance:.2f} m, collisions {summary.collisions}, "
          f"transitions {summary.transitions}, min clearance {summary.min_clearance:.3f} m")
     _say(f"demo: time per state: {shares}")
-    for key in ("png", "audit", "summary"):
+    for key in ("png", "audit", "summary", "mcap"):
         _say(f"demo: wrote {files[key]}")
     if bad:
         _say(f"demo: a node did not exit cleanly: {bad} (see the logs in {files['png'].parent})")
