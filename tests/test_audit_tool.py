@@ -237,3 +237,14 @@ def test_jsonl_sink_writes_a_file_that_verifies(tmp_path: Path) -> None:
     check = verify_file(path)
     assert check.ok
     assert check.records == len(EVENTS) + 1
+
+
+def test_undecodable_bytes_are_an_alteration(tmp_path: Path) -> None:
+    raw = bytearray(GOOD.encode())
+    at = raw.index(b"path_clear")
+    raw[at] = 0xFF  # not UTF-8: read as U+FFFD, which no longer matches the hash
+    path = tmp_path / "audit.jsonl"
+    path.write_bytes(bytes(raw))
+    check = verify_file(path)
+    assert check.altered
+    assert Problem.BAD_HASH in {f.problem for f in check.findings}

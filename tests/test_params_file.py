@@ -136,3 +136,16 @@ def test_an_edited_copy_changes_behaviour(context: Context, tmp_path: Path) -> N
         node.stop()
         probe.close()
     assert (tmp_path / "audit.jsonl").exists()
+
+
+def test_cli_prints_and_writes_the_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from kachaka_lidar_control.cli import main
+
+    assert main(["params"]) == 0
+    assert capsys.readouterr().out == PARAMS.read_text()
+    assert main(["params", "--write", str(tmp_path / "p.yaml")]) == 0
+    assert (tmp_path / "p.yaml").read_text() == PARAMS.read_text()
+    assert main(["params", "--markdown"]) == 0
+    assert "| `safety.max_linear_speed` |" in capsys.readouterr().out
+    assert main(["params", "--write", str(tmp_path / "missing" / "p.yaml")]) == 1
+    assert "cannot write" in capsys.readouterr().err
