@@ -171,3 +171,20 @@ def test_installed_executables_talk_over_dds(
         codes = (_stop(controller), _stop(sim))
         probe.close()
     assert codes == (0, 0), logs()
+
+
+def test_package_xml_and_pyproject_agree() -> None:
+    import xml.etree.ElementTree as ET
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10, as in setup.py
+        import tomli as tomllib
+
+    manifest = ET.parse(ROOT / "package.xml").getroot()
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert manifest.findtext("name") == project["name"] == PACKAGE
+    assert manifest.findtext("version") == project["version"]
+    assert manifest.find("export/build_type").text == "ament_python"  # type: ignore[union-attr]
+    assert set(EXECUTABLES) <= set(project["scripts"])
+    assert (ROOT / "resource" / PACKAGE).is_file()
