@@ -121,9 +121,10 @@ def test_lost_tail_is_truncation_not_alteration() -> None:
 
 
 def test_torn_last_line_is_truncation() -> None:
-    check = verify_text(GOOD[: len(GOOD) - 40])
+    check = verify_text(GOOD[: len(GOOD) - 40])  # cut inside the closing record
     assert check.truncated
-    assert Problem.TORN_LINE in {f.problem for f in check.findings}
+    assert not check.altered
+    assert {f.problem for f in check.findings} == {Problem.TORN_LINE, Problem.NOT_CLOSED}
 
 
 def test_closing_record_must_be_last_and_count_right() -> None:

@@ -144,12 +144,14 @@ def parse_lines(text: str) -> tuple[list[tuple[int, dict[str, Any]]], list[Findi
     for number, line in enumerate(lines, start=1):
         if not line.strip():
             continue
-        if torn and number == len(lines):
+        last_torn = torn and number == len(lines)
+        if last_torn:
             findings.append(Finding(number, Problem.TORN_LINE, "the last line has no newline"))
         try:
             obj = json.loads(line)
         except ValueError as exc:
-            findings.append(Finding(number, Problem.BAD_JSON, f"not JSON: {exc}"))
+            if not last_torn:  # a torn line is a cut write, not an edit: reported once as torn
+                findings.append(Finding(number, Problem.BAD_JSON, f"not JSON: {exc}"))
             continue
         if not isinstance(obj, dict):
             findings.append(Finding(number, Problem.BAD_JSON, "not a JSON object"))
