@@ -58,6 +58,7 @@ def test_recorder_writes_what_the_graph_carries(context: Context, tmp_path: Path
         assert probe.wait_for_controller(), controller.output()
         # Until the recorder's subscriptions are matched (best-effort data is lost before).
         assert probe.wait_for(lambda: probe.scan_pub.get_subscription_count() >= 2, 10.0)
+        assert probe.wait_for(lambda: odom_pub.get_subscription_count() >= 2, 10.0)
         odom = Odometry()
         odom.header.frame_id = "odom"
         odom.pose.pose.position.x = 1.25
