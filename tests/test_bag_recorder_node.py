@@ -89,7 +89,8 @@ def test_recorder_writes_what_the_graph_carries(context: Context, tmp_path: Path
     for topic, _, msg in messages:
         by_topic.setdefault(topic, []).append(msg)
     assert len(by_topic["/kachaka/lidar/scan"]) >= 8
-    assert any(m.linear.x == pytest.approx(0.2)  # type: ignore[attr-defined]
+    # Forward motion (ramping up to 0.2 m/s under the acceleration limit) was recorded.
+    assert any(m.linear.x > 0.0  # type: ignore[attr-defined]
                for m in by_topic["/kachaka/manual_control/cmd_vel"])
     assert by_topic["/kachaka/odometry/odometry"][0].pose.pose.position.x == 1.25  # type: ignore[attr-defined]
     records = [json.loads(m.data) for m in by_topic["/kachaka_lidar_control/transitions"]]  # type: ignore[attr-defined]
