@@ -30,6 +30,7 @@ import numpy as np
 
 from kachaka_lidar_control.data.bag import read_bag_scans, write_scan_bag
 from kachaka_lidar_control.data.carmen import read_carmen
+from kachaka_lidar_control.data.paths import intel_log
 from kachaka_lidar_control.data.replay import (
     CARMEN_GEOMETRY,
     bag_scans,
@@ -41,9 +42,7 @@ from kachaka_lidar_control.estimation import Scan
 from kachaka_lidar_control.supervisor import Supervisor, SupervisorConfig
 
 ROOT = Path(__file__).resolve().parents[1]
-INTEL = ROOT.parent / "shared" / "data" / "laser" / "intel.gfs.log"
-if not INTEL.exists():
-    INTEL = Path("/work/shared/data/laser/intel.gfs.log")
+INTEL = intel_log()
 
 
 def _kachaka_scans(count: int, rng: np.random.Generator) -> list[Scan]:

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import math
 import struct
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from kachaka_lidar_control.data.carmen import read_carmen
+from kachaka_lidar_control.data.paths import intel_log
 from kachaka_lidar_control.estimation import (
     Estimator,
     FilterConfig,
@@ -25,7 +25,7 @@ from kachaka_lidar_control.estimation import (
     validate_scan,
 )
 
-INTEL = Path("/work/shared/data/laser/intel.gfs.log")
+INTEL = intel_log()
 
 
 def policy_loop(ranges: list[float], angle_min: float, angle_increment: float, range_min: float,

@@ -15,6 +15,7 @@ from kachaka_lidar_control.cli import main
 from kachaka_lidar_control.data.audit_file import verify_file
 from kachaka_lidar_control.data.bag import write_scan_bag
 from kachaka_lidar_control.data.carmen import read_carmen
+from kachaka_lidar_control.data.paths import intel_log
 from kachaka_lidar_control.data.replay import (
     CARMEN_GEOMETRY,
     TICKED_GAP,
@@ -24,9 +25,7 @@ from kachaka_lidar_control.data.replay import (
 )
 from kachaka_lidar_control.estimation import Scan
 
-INTEL = Path("/work/shared/data/laser/intel.gfs.log")
-if not INTEL.exists():  # a fresh clone next to the shared data directory
-    INTEL = Path(__file__).resolve().parents[2] / "shared" / "data" / "laser" / "intel.gfs.log"
+INTEL = intel_log()
 MOTION = {"FORWARD": (0.2, 0.0), "ROTATE_LEFT": (0.0, 0.5), "ROTATE_RIGHT": (0.0, -0.5),
           "STOP": (0.0, 0.0)}
 

@@ -3,18 +3,17 @@ built-in worlds, including its known deadlock, and the BARN task rules of the ep
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from kachaka_lidar_control.data.paths import barn_dir
 from kachaka_lidar_control.planners import UnknownPlannerError
 from kachaka_lidar_control.sim.episode import OUTCOMES, EpisodeConfig, run_barn, run_episode
 from kachaka_lidar_control.sim.lidar import LidarConfig
 from kachaka_lidar_control.sim.world import World, builtin_world
 from kachaka_lidar_control.types import Pose2D
 
-BARN_DIR = Path("/work/shared/data/barn")
+BARN_DIR = barn_dir()
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kachaka_lidar_control.data.paths import barn_dir
 from kachaka_lidar_control.sim.barn import (
     BARN_GOAL,
     BARN_START,
@@ -32,7 +33,7 @@ from kachaka_lidar_control.sim.world import (
 )
 from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, Pose2D
 
-BARN_DIR = Path("/work/shared/data/barn")
+BARN_DIR = barn_dir()
 needs_barn = pytest.mark.skipif(not (BARN_DIR / "grid_files").is_dir(),
                                 reason="BARN data not on this machine")
 

@@ -21,10 +21,11 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from kachaka_lidar_control.data.paths import barn_dir
 from kachaka_lidar_control.sim.world import World, WorldError
 from kachaka_lidar_control.types import Pose2D
 
-DEFAULT_BARN_DIR = Path("/work/shared/data/barn")
+DEFAULT_BARN_DIR = barn_dir()
 """Where this workplace keeps the 50-world development subset (grid_files/, path_files/)."""
 
 BARN_RADIUS = 0.075
