@@ -26,7 +26,10 @@ class FilterResult:
         source: "qp", "fallback", "clamp" or "stop" (what produced ``command``).
         intervened: True when ``command`` differs from the nominal beyond the tolerance.
         reason: why it intervened or fell back ("" when it did not).
-        constraints: number of active collision constraints considered.
+        constraints: number of collision constraints considered (barrier rows in use).
+        solve_time: wall time [s] the QP took, by the filter's injected clock (0 when none ran).
+        emergency: True when the output brakes harder than the comfort limits (emergency
+            deceleration in the QP, or the fallback stopping faster than comfort allows).
     """
 
     command: Command
@@ -34,6 +37,8 @@ class FilterResult:
     intervened: bool
     reason: str = ""
     constraints: int = 0
+    solve_time: float = 0.0
+    emergency: bool = False
 
 
 class CommandFilter(Protocol):

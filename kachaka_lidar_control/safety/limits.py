@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from kachaka_lidar_control.config import Validated, param
+from kachaka_lidar_control.config import ConfigError, Validated, param
 
 KACHAKA_MAX_LINEAR = 0.3
 KACHAKA_MAX_ANGULAR = 1.57
@@ -50,6 +50,17 @@ class Limits(Validated):
         1.5, "deceleration [m/s^2] allowed only to avoid a collision (assumed)",
         unit="m/s^2", minimum=0.01, maximum=10.0, assumption=True,
     )
+    emergency_angular_decel: float = param(
+        6.0, "yaw deceleration [rad/s^2] allowed only to avoid a collision (assumed)",
+        unit="rad/s^2", minimum=0.01, maximum=40.0, assumption=True,
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.emergency_decel < self.max_linear_decel:
+            raise ConfigError("emergency_decel must be at least max_linear_decel")
+        if self.emergency_angular_decel < self.max_angular_accel:
+            raise ConfigError("emergency_angular_decel must be at least max_angular_accel")
 
     @property
     def min_linear_speed(self) -> float:

@@ -1,0 +1,371 @@
+"""The velocity filter: a minimally-invasive QP with a runtime monitor and a proven fallback.
+
+Every command the node publishes passes :meth:`VelocityFilter.apply`:
+
+1. ``scan_ok`` false, no points or malformed points: exactly zero (``source="stop"``).
+2. The QP ``min |W (u - u_box)|^2`` over ``x = (v, w, s_v, s_w)`` (``s_*`` >= 0 are the emergency
+   slacks) subject to the speed box, the acceleration limits relative to the last output over
+   ``dt`` (widened by the slacks up to the emergency decelerations, at a large linear cost so they
+   are used only when nothing else avoids a collision) and one barrier row per bearing bin
+   (:mod:`kachaka_lidar_control.safety.geometry`), padded to a fixed number of rows. The QP is
+   built ONCE with ``casadi.conic``; its matrices and bounds are call inputs.
+3. The runtime monitor: the QP answer must be finite, satisfy its own bounds and rows (within
+   ``constraint_tolerance``), and pass the exact roll-out check (the footprint rolled along the
+   command's arc for latency + hold and then braked, against every near point, not just one per
+   bin). The solver's own time is measured with the injected clock against ``solver_budget``.
+4. Otherwise the closed-form fallback (:mod:`kachaka_lidar_control.safety.fallback`) runs, with
+   ``source="fallback"`` and the reason; if even its command fails the roll-out check the output
+   is zero (still ``source="fallback"``, the reason says so).
+
+Invariants of every result: finite, within the box of :class:`Limits`, zero when ``scan_ok`` is
+false; ``apply`` never raises on bad input (non-finite numbers, wrong shapes, solver errors).
+Units: m, s, rad, m/s, rad/s.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import casadi
+import numpy as np
+import numpy.typing as npt
+
+from kachaka_lidar_control.safety.base import FilterResult, clamp_to_box, differs
+from kachaka_lidar_control.safety.config import FilterConfig, check_braking_consistency
+from kachaka_lidar_control.safety.fallback import fallback_command
+from kachaka_lidar_control.safety.geometry import (
+    PointSet,
+    RolloutModel,
+    barrier_rows,
+    closest_per_bin,
+    near_points,
+    rollout_clear,
+)
+from kachaka_lidar_control.safety.limits import Limits
+from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, STOP_COMMAND, Command, Footprint
+
+_LOG = logging.getLogger(__name__)
+
+FloatArray = npt.NDArray[np.float64]
+
+N_VARS = 4          # v, w, emergency slack on v, emergency slack on w
+N_ACCEL_ROWS = 3    # v + s_v >= lo_v ; w + s_w >= lo_w ; w - s_w <= hi_w
+SLACK_REGULARISATION = 1e-6  # keeps the Hessian positive definite (daqp needs it)
+
+
+@contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence fd 1 while building: qpOASES prints a banner from C++ (toolchain-notes.md)."""
+    try:
+        saved = os.dup(1)
+    except OSError:  # no stdout at all: nothing to silence
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(devnull)
+        os.close(saved)
+
+
+def build_conic(solver: str, rows: int) -> casadi.Function:
+    """Build the filter's QP once: 4 variables, diagonal Hessian, ``rows`` dense constraint rows.
+
+    Args:
+        solver: "daqp" or "qpoases".
+        rows: number of linear constraint rows.
+    """
+    opts: dict[str, Any] = {"error_on_fail": False}
+    if solver == "qpoases":
+        opts["printLevel"] = "none"
+    shape = {"h": casadi.Sparsity.diag(N_VARS), "a": casadi.Sparsity.dense(rows, N_VARS)}
+    with _quiet_stdout():
+        return casadi.conic("velocity_filter", solver, shape, opts)
+
+
+@dataclass(frozen=True)
+class QPData:
+    """One instance of the filter's QP (what is passed to the solver and checked after it)."""
+
+    g: FloatArray
+    a: FloatArray
+    lba: FloatArray
+    uba: FloatArray
+    lbx: FloatArray
+    ubx: FloatArray
+    rows_used: int
+
+
+class VelocityFilter:
+    """The safety filter every command passes (implements the ``CommandFilter`` port).
+
+    Args:
+        limits: speed box, acceleration and emergency limits.
+        config: barrier, QP and monitor parameters.
+        footprint: the robot's rectangle in ``base_link``.
+        clock: monotonic clock [s] used only to time the solver against its budget.
+
+    Raises:
+        ConfigError: when ``config.gamma`` is not braking-consistent with ``limits``.
+    """
+
+    def __init__(
+        self,
+        limits: Limits,
+        config: FilterConfig,
+        footprint: Footprint = KACHAKA_FOOTPRINT,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        check_braking_consistency(config, limits)
+        self.limits = limits
+        self.config = config
+        self.footprint = footprint
+        self._clock = clock
+        self._rows = config.bins + N_ACCEL_ROWS
+        self._solver = build_conic(config.solver, self._rows)
+        wv = 2.0 * config.weight_linear ** 2
+        ww = 2.0 * config.weight_angular ** 2
+        self._h_diag = np.array([wv, ww, SLACK_REGULARISATION, SLACK_REGULARISATION])
+        self._h = casadi.DM(casadi.Sparsity.diag(N_VARS), self._h_diag.tolist())
+        self._rollout = RolloutModel(
+            horizon=config.horizon,
+            decel=limits.emergency_decel,
+            angular_decel=limits.emergency_angular_decel,
+            clearance=config.check_margin,
+            step=config.check_step,
+        )
+        # The constant part of the constraint matrix: the acceleration rows.
+        self._a_template = np.zeros((self._rows, N_VARS))
+        b = config.bins
+        self._a_template[b, [0, 2]] = 1.0
+        self._a_template[b + 1, [1, 3]] = 1.0
+        self._a_template[b + 2, [1, 3]] = (1.0, -1.0)
+
+    # -- the port --------------------------------------------------------------------------------
+
+    def apply(
+        self,
+        nominal: Command,
+        points: npt.NDArray[np.float64] | None,
+        last: Command,
+        dt: float,
+        *,
+        scan_ok: bool,
+    ) -> FilterResult:
+        """Filter ``nominal`` given robot-frame obstacle ``points`` [m] (``(N, 2)``).
+
+        Args:
+            nominal: the command the state machine or planner asked for.
+            points: obstacle points of the current scan in the robot frame, or None.
+            last: the last command this filter output (the robot's best-known velocity).
+            dt: time [s] since ``last`` was output.
+            scan_ok: False when the scan is stale or invalid: the output is exactly zero.
+
+        Returns:
+            The command to publish and what produced it.
+        """
+        if not scan_ok:
+            return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(), "scan not usable")
+        pts = _as_points(points)
+        if pts is None:
+            return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(),
+                                "no usable obstacle points")
+        notes: list[str] = []
+        if not nominal.is_finite():
+            notes.append("non-finite nominal command")
+        last_ok = clamp_to_box(last, self.limits)
+        dt_ok = self._usable_dt(dt, notes)
+        near = near_points(pts, self.footprint, self.config.radius_of_interest)
+        if near.dropped_invalid:
+            notes.append(f"{near.dropped_invalid} non-finite points ignored")
+        select = closest_per_bin(near, self.config.bins)
+        a_rows, b_rows = barrier_rows(near, select, self.config.gamma, self.config.margin)
+        u_box = clamp_to_box(nominal, self.limits)
+        data = self._qp_data(u_box, a_rows, b_rows, last_ok, dt_ok)
+
+        solved, x, elapsed, why = self._solve_checked(data)
+        if solved:
+            u = clamp_to_box(Command(float(x[0]), float(x[1])), self.limits)
+            ok, worst = rollout_clear(u.linear, u.angular, near, self.footprint, self._rollout)
+            if ok:
+                return self._qp_result(nominal, u_box, u, x, data, elapsed, notes)
+            why = f"QP answer fails the roll-out check (clearance short by {-worst:.4f} m)"
+        return self._fallback(nominal, a_rows, b_rows, near, last_ok, dt_ok, elapsed,
+                              [*notes, why])
+
+    # -- steps -----------------------------------------------------------------------------------
+
+    def _usable_dt(self, dt: float, notes: list[str]) -> float:
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            notes.append(f"unusable dt {dt!r}, assumed {self.config.default_dt} s")
+            return self.config.default_dt
+        return min(float(dt), self.config.max_dt)
+
+    def _qp_data(
+        self, u_box: Command, a_rows: FloatArray, b_rows: FloatArray, last: Command, dt: float
+    ) -> QPData:
+        lim, cfg = self.limits, self.config
+        k = b_rows.size
+        a = self._a_template.copy()
+        a[:k, :2] = a_rows
+        lba = np.full(self._rows, -np.inf)
+        uba = np.full(self._rows, np.inf)
+        lba[:k] = b_rows
+        nb = cfg.bins
+        lba[nb] = last.linear - lim.max_linear_decel * dt
+        lba[nb + 1] = last.angular - lim.max_angular_accel * dt
+        uba[nb + 2] = last.angular + lim.max_angular_accel * dt
+        v_hi = min(lim.max_linear_speed, max(lim.min_linear_speed,
+                                             last.linear + lim.max_linear_accel * dt))
+        lbx = np.array([lim.min_linear_speed, -lim.max_angular_speed, 0.0, 0.0])
+        ubx = np.array([
+            v_hi,
+            lim.max_angular_speed,
+            (lim.emergency_decel - lim.max_linear_decel) * dt,
+            (lim.emergency_angular_decel - lim.max_angular_accel) * dt,
+        ])
+        g = np.array([
+            -self._h_diag[0] * u_box.linear,
+            -self._h_diag[1] * u_box.angular,
+            cfg.emergency_cost,
+            cfg.emergency_cost,
+        ])
+        return QPData(g, a, lba, uba, lbx, ubx, k)
+
+    def _solve(self, data: QPData) -> tuple[FloatArray, bool, str]:
+        """Run the solver once; returns ``(x, success, status)``."""
+        out = self._solver.call({
+            "h": self._h, "g": data.g, "a": data.a, "lba": data.lba, "uba": data.uba,
+            "lbx": data.lbx, "ubx": data.ubx,
+        })
+        stats = self._solver.stats()
+        x = np.asarray(out["x"], dtype=np.float64).reshape(-1)
+        return x, bool(stats.get("success", False)), str(stats.get("return_status", ""))
+
+    def _solve_checked(self, data: QPData) -> tuple[bool, FloatArray, float, str]:
+        """Solve and run the monitor's constraint check; ``(ok, x, seconds, why_not)``."""
+        start = self._clock()
+        try:
+            x, success, status = self._solve(data)
+        except Exception as exc:
+            elapsed = self._clock() - start
+            return False, np.zeros(N_VARS), elapsed, f"solver raised {type(exc).__name__}: {exc}"
+        elapsed = self._clock() - start
+        if not success:
+            return False, x, elapsed, f"solver failed ({status or 'no status'})"
+        if not math.isfinite(elapsed) or elapsed > self.config.solver_budget:
+            return False, x, elapsed, (
+                f"solver over budget ({elapsed * 1e3:.3f} ms > "
+                f"{self.config.solver_budget * 1e3:.3f} ms)"
+            )
+        violation = constraint_violation(x, data)
+        if not violation <= self.config.constraint_tolerance:
+            return False, x, elapsed, f"QP answer violates its constraints by {violation:.3g}"
+        return True, x, elapsed, ""
+
+    def _qp_result(
+        self,
+        nominal: Command,
+        u_box: Command,
+        u: Command,
+        x: FloatArray,
+        data: QPData,
+        elapsed: float,
+        notes: list[str],
+    ) -> FilterResult:
+        tol = self.config.intervention_tolerance
+        intervened = differs(u, nominal, tol)
+        emergency = bool(x[2] > 1e-9 or x[3] > 1e-9)
+        reasons = list(notes)
+        if intervened:
+            if differs(u_box, nominal, tol):
+                reasons.append("speed limit")
+            reasons.extend(self._active_causes(x, data))
+            if emergency:
+                reasons.append("emergency deceleration")
+        return FilterResult(u, "qp", intervened, "; ".join(reasons), data.rows_used, elapsed,
+                            emergency)
+
+    def _active_causes(self, x: FloatArray, data: QPData) -> list[str]:
+        tol = max(1e-7, 10 * self.config.constraint_tolerance)
+        ax = data.a @ x
+        k = data.rows_used
+        out: list[str] = []
+        barrier = int(np.count_nonzero(ax[:k] - data.lba[:k] <= tol))
+        if barrier:
+            out.append(f"obstacle ({barrier} barrier rows active)")
+        nb = self.config.bins
+        accel = (ax[nb] - data.lba[nb] <= tol or ax[nb + 1] - data.lba[nb + 1] <= tol
+                 or data.uba[nb + 2] - ax[nb + 2] <= tol or data.ubx[0] - x[0] <= tol)
+        if accel:
+            out.append("acceleration limit")
+        return out
+
+    def _fallback(
+        self,
+        nominal: Command,
+        a_rows: FloatArray,
+        b_rows: FloatArray,
+        near: PointSet,
+        last: Command,
+        dt: float,
+        elapsed: float,
+        reasons: list[str],
+    ) -> FilterResult:
+        u, scale = fallback_command(nominal, a_rows, b_rows, self.limits, last, dt)
+        ok, worst = rollout_clear(u.linear, u.angular, near, self.footprint, self._rollout)
+        if ok:
+            reasons.append(f"fallback scale {scale:.3f}")
+        else:
+            reasons.append(f"fallback fails the roll-out check (short by {-worst:.4f} m): stop")
+            u = STOP_COMMAND
+        _LOG.debug("velocity filter fallback: %s", "; ".join(reasons))
+        emergency = self._beyond_comfort(u, last, dt)
+        return FilterResult(u, "fallback", differs(u, nominal, self.config.intervention_tolerance),
+                            "; ".join(r for r in reasons if r), int(b_rows.size), elapsed,
+                            emergency)
+
+    def _beyond_comfort(self, u: Command, last: Command, dt: float) -> bool:
+        lim = self.limits
+        slack = 1e-9
+        return bool(last.linear - u.linear > lim.max_linear_decel * dt + slack
+                    or abs(last.angular - u.angular) > lim.max_angular_accel * dt + slack)
+
+
+def constraint_violation(x: FloatArray, data: QPData) -> float:
+    """Largest violation of the QP's bounds and rows by ``x`` (``inf`` if ``x`` is not finite)."""
+    if x.shape != (N_VARS,) or not np.all(np.isfinite(x)):
+        return math.inf
+    ax = data.a @ x
+    worst = max(
+        float(np.max(data.lbx - x)),
+        float(np.max(x - data.ubx)),
+        float(np.max(data.lba - ax)),
+        float(np.max(ax - data.uba)),
+    )
+    return max(worst, 0.0)
+
+
+def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:
+    """The points as an ``(N, 2)`` float array, or None when absent or malformed."""
+    if points is None:
+        return None
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        if arr.size == 0:
+            return np.zeros((0, 2))
+        return None
+    return arr

@@ -1,0 +1,216 @@
+"""Footprint geometry of the velocity filter: distances, barrier rows and the exact roll-out check.
+
+All quantities are in the robot frame (REP 103: x forward, y left, ``base_link`` at the origin),
+metres, seconds, radians. Everything is vectorised with numpy: no Python loop over points.
+
+Barrier model (safety-filter.md). For a static point ``p`` and a body command ``u = (v, w)`` the
+point moves in the robot frame with ``p_dot = (-v + w p_y, -w p_x)``. With ``h(p)`` the distance
+from ``p`` to the footprint rectangle and ``n`` the unit vector from the nearest footprint point
+to ``p``, ``h_dot = a . u`` with ``a = (-n_x, n_x p_y - n_y p_x)``. The barrier row of the point
+is ``a . u >= b`` with ``b = min(0, -gamma (h - margin))``: outside the margin the robot may
+approach at most at ``gamma (h - margin)``; inside it, it may not approach at all (``b = 0``),
+so ``u = 0`` always satisfies every row and moving away from a close point (escape) is always
+allowed.
+
+Invariants: points inside the footprint (``h <= 0``) are the robot's own body or noise, never a
+static obstacle (it would already be a collision); they are dropped and counted, never used.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from kachaka_lidar_control.types import Footprint
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+
+MAX_CHECK_POSES = 256
+
+
+@dataclass(frozen=True)
+class PointSet:
+    """Obstacle points near the robot, with their footprint distances and normals.
+
+    Attributes:
+        points: ``(M, 2)`` robot-frame points [m] strictly outside the footprint and within the
+            radius of interest.
+        h: ``(M,)`` distance [m] of each point to the footprint rectangle (> 0).
+        normal: ``(M, 2)`` unit vectors from the nearest footprint point to each point.
+        dropped_inside: number of input points inside (or on) the footprint, ignored.
+        dropped_invalid: number of input rows with a non-finite coordinate, ignored.
+    """
+
+    points: FloatArray
+    h: FloatArray
+    normal: FloatArray
+    dropped_inside: int = 0
+    dropped_invalid: int = 0
+
+
+def rectangle_distance(px: FloatArray, py: FloatArray, footprint: Footprint) -> FloatArray:
+    """Euclidean distance [m] from each point to the footprint rectangle (0 inside or on it)."""
+    dx = np.maximum(np.maximum(footprint.x_back - px, px - footprint.x_front), 0.0)
+    dy = np.maximum(np.abs(py) - footprint.half_width, 0.0)
+    return np.asarray(np.hypot(dx, dy))
+
+
+def near_points(
+    points: FloatArray, footprint: Footprint, radius: float
+) -> PointSet:
+    """Keep the finite points outside the footprint within ``radius`` [m] of it.
+
+    Args:
+        points: ``(N, 2)`` robot-frame points [m]; rows with NaN or inf are dropped.
+        footprint: the robot's rectangle.
+        radius: largest footprint distance [m] kept.
+
+    Returns:
+        The kept points with distances and outward unit normals.
+    """
+    finite = np.isfinite(points).all(axis=1)
+    pts = points[finite]
+    qx = np.clip(pts[:, 0], footprint.x_back, footprint.x_front)
+    qy = np.clip(pts[:, 1], -footprint.half_width, footprint.half_width)
+    dx = pts[:, 0] - qx
+    dy = pts[:, 1] - qy
+    h = np.hypot(dx, dy)
+    outside = h > 0.0
+    keep = outside & (h <= radius)
+    hk = h[keep]
+    normal = np.column_stack((dx[keep] / hk, dy[keep] / hk))
+    return PointSet(
+        points=pts[keep],
+        h=hk,
+        normal=normal,
+        dropped_inside=int(np.count_nonzero(~outside)),
+        dropped_invalid=int(np.count_nonzero(~finite)),
+    )
+
+
+def closest_per_bin(near: PointSet, bins: int) -> IntArray:
+    """Indices into ``near`` of the closest point (smallest ``h``) of each non-empty bearing bin.
+
+    Bins are ``bins`` equal sectors of the bearing ``atan2(y, x)`` around ``base_link``.
+    """
+    if near.h.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    bearing = np.arctan2(near.points[:, 1], near.points[:, 0])
+    idx = np.floor((bearing + math.pi) * (bins / (2.0 * math.pi))).astype(np.intp)
+    idx = np.clip(idx, 0, bins - 1)
+    order = np.lexsort((near.h, idx))
+    sorted_bins = idx[order]
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = sorted_bins[1:] != sorted_bins[:-1]
+    return np.asarray(order[first], dtype=np.intp)
+
+
+def barrier_rows(
+    near: PointSet, select: IntArray, gamma: float, margin: float
+) -> tuple[FloatArray, FloatArray]:
+    """Barrier rows ``a . u >= b`` of the selected points.
+
+    Returns:
+        ``a`` of shape ``(K, 2)`` (per ``(v, w)``) and ``b`` of shape ``(K,)``, with
+        ``b = min(0, -gamma (h - margin))``.
+    """
+    p = near.points[select]
+    n = near.normal[select]
+    a = np.column_stack((-n[:, 0], n[:, 0] * p[:, 1] - n[:, 1] * p[:, 0]))
+    b = np.minimum(0.0, -gamma * (near.h[select] - margin))
+    return a, b
+
+
+@dataclass(frozen=True)
+class RolloutModel:
+    """How a command is rolled out by the exact check.
+
+    The command is held for ``horizon`` [s], then both speeds ramp down linearly to zero in the
+    same time (the curvature is kept), with the emergency decelerations: the whole motion stays on
+    the command's arc.
+
+    Attributes:
+        horizon: time [s] the command acts at full value (latency + the base's hold).
+        decel: linear deceleration [m/s^2] of the braking.
+        angular_decel: yaw deceleration [rad/s^2] of the braking.
+        clearance: footprint distance [m] every point must keep (or its initial one, if smaller).
+        step: largest displacement [m] of a footprint point between two checked poses.
+    """
+
+    horizon: float
+    decel: float
+    angular_decel: float
+    clearance: float
+    step: float
+
+
+def arc_extent(v: float, w: float, model: RolloutModel) -> tuple[float, float]:
+    """Arc length [m] and heading change [rad] of the held-then-braked motion."""
+    t_brake = max(abs(v) / model.decel, abs(w) / model.angular_decel)
+    t_eff = model.horizon + 0.5 * t_brake
+    return v * t_eff, w * t_eff
+
+
+def rollout_poses(v: float, w: float, model: RolloutModel, reach: float) -> FloatArray:
+    """Poses ``(K, 3)`` = (x, y, yaw) along the command's arc, the last one where it stops.
+
+    ``reach`` [m] is the largest distance of a footprint point from ``base_link``; the poses are
+    close enough that no footprint point moves more than ``model.step`` between two of them.
+    """
+    s, theta = arc_extent(v, w, model)
+    travel = abs(s) + abs(theta) * reach
+    k = min(MAX_CHECK_POSES, max(1, math.ceil(travel / model.step)))
+    f = np.arange(1, k + 1, dtype=np.float64) / k
+    th = theta * f
+    sj = s * f
+    # sin(t)/t and (1 - cos t)/t, written so that t -> 0 is exact (np.sinc is sin(pi x)/(pi x)).
+    x = sj * np.sinc(th / math.pi)
+    y = sj * (0.5 * th) * np.sinc(th / (2.0 * math.pi)) ** 2
+    return np.column_stack((x, y, th))
+
+
+def rollout_clear(
+    v: float,
+    w: float,
+    near: PointSet,
+    footprint: Footprint,
+    model: RolloutModel,
+) -> tuple[bool, float]:
+    """Exact check: does the footprint rolled along ``(v, w)`` keep its clearance to every point?
+
+    Every point must keep a footprint distance of at least ``min(clearance, h0)`` (less a small
+    tolerance) at every checked pose, ``h0`` being its current distance: a point already closer
+    than the clearance may not come closer, so escaping and sliding along it remain allowed.
+
+    Returns:
+        ``(ok, worst)`` with ``worst`` the smallest ``distance - required`` over poses and points
+        [m] (``inf`` when there is nothing to check).
+    """
+    if near.h.size == 0 or not (math.isfinite(v) and math.isfinite(w)):
+        return math.isfinite(v) and math.isfinite(w), math.inf
+    reach = footprint.turning_radius
+    s_arc, theta = arc_extent(v, w, model)
+    travel = abs(s_arc) + abs(theta) * reach
+    # No footprint point moves farther than `travel`, so a point farther than that plus the
+    # clearance cannot be reached: leave it out (this keeps the check small).
+    candidate = near.h <= travel + model.clearance + model.step
+    if not np.any(candidate):
+        return True, math.inf
+    pts = near.points[candidate]
+    h0 = near.h[candidate]
+    poses = rollout_poses(v, w, model, reach)
+    c = np.cos(poses[:, 2])[:, None]
+    s = np.sin(poses[:, 2])[:, None]
+    dx = pts[None, :, 0] - poses[:, 0:1]
+    dy = pts[None, :, 1] - poses[:, 1:2]
+    lx = c * dx + s * dy
+    ly = c * dy - s * dx
+    dist = rectangle_distance(lx, ly, footprint)
+    floor = np.minimum(model.clearance, h0)
+    required = floor - np.minimum(1e-4, 0.5 * floor)
+    worst = float(np.min(dist - required[None, :]))
+    return worst >= 0.0, worst
