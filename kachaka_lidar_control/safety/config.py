@@ -24,7 +24,7 @@ class FilterConfig(Validated):
     """Parameters of :class:`~kachaka_lidar_control.safety.filter.VelocityFilter`."""
 
     margin: float = param(
-        0.05, "distance [m] from the footprint the barrier keeps every obstacle point outside",
+        0.04, "distance [m] from the footprint the barrier keeps every obstacle point outside",
         unit="m", minimum=0.0, maximum=0.5, assumption=True,
     )
     gamma: float = param(
@@ -48,9 +48,10 @@ class FilterConfig(Validated):
         unit="s/rad", minimum=1e-3, maximum=1e3,
     )
     emergency_cost: float = param(
-        1e3, "linear cost per unit of emergency deceleration slack in the QP; large, so the "
-        "emergency deceleration is used only when the comfort limits cannot avoid a collision",
-        minimum=1.0, maximum=1e9,
+        20.0, "linear cost per unit of emergency deceleration slack in the QP; larger than any "
+        "gain in the objective, so the emergency deceleration is used only when the comfort "
+        "limits cannot avoid a collision (checked at start-up)",
+        minimum=1.0, maximum=1e6,
     )
     solver: str = param(
         "daqp", "casadi conic plugin of the QP (built once at start-up)",
@@ -100,14 +101,16 @@ class FilterConfig(Validated):
 
 
 def braking_consistency_violations(config: FilterConfig, limits: Limits) -> list[str]:
-    """List why ``gamma`` is too aggressive for ``limits`` (empty when it is consistent).
+    """List why ``gamma`` (or the QP's costs) do not suit ``limits`` (empty when consistent).
 
     Two conditions (docs/safety.md, proved in :mod:`kachaka_lidar_control.safety.proofs`):
 
     - ``gamma <= 2 a / v_max`` with ``a`` the comfort deceleration: the barrier's approach speed
       always leaves the braking distance ``v^2 / (2 a)`` before the margin;
     - ``gamma <= 1 / (horizon + v_max / (2 a_e))`` with ``a_e`` the emergency deceleration: a
-      command held for the whole horizon and then braked still stops before the margin.
+      command held for the whole horizon and then braked still stops before the margin;
+    - ``emergency_cost`` above the objective's largest gradient, so the slack is used only when
+      the comfort limits make the QP infeasible.
     """
     out: list[str] = []
     v_max = limits.max_linear_speed
@@ -116,6 +119,11 @@ def braking_consistency_violations(config: FilterConfig, limits: Limits) -> list
     bound = 2.0 * limits.max_linear_decel / v_max
     if config.gamma > bound:
         out.append(f"gamma {config.gamma} > 2*max_linear_decel/max_linear_speed = {bound:.4f}")
+    gain = 2.0 * max(config.weight_linear ** 2 * (v_max - limits.min_linear_speed),
+                     config.weight_angular ** 2 * 2.0 * limits.max_angular_speed)
+    if config.emergency_cost <= gain:
+        out.append(f"emergency_cost {config.emergency_cost} <= {gain:.4f}, the largest gain of the "
+                   "objective: the emergency deceleration could be used for comfort")
     held = 1.0 / (config.horizon + v_max / (2.0 * limits.emergency_decel))
     if config.gamma > held:
         out.append(

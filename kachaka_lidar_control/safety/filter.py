@@ -57,7 +57,8 @@ FloatArray = npt.NDArray[np.float64]
 
 N_VARS = 4          # v, w, emergency slack on v, emergency slack on w
 N_ACCEL_ROWS = 3    # v + s_v >= lo_v ; w + s_w >= lo_w ; w - s_w <= hi_w
-SLACK_REGULARISATION = 1e-6  # keeps the Hessian positive definite (daqp needs it)
+SLACK_REGULARISATION = 1e-2  # keeps the Hessian positive definite and well conditioned (daqp)
+FALLBACK_SHRINK = (1.0, 0.5, 0.25, 0.125)  # extra factors tried when the fallback fails the check
 
 
 @contextmanager
@@ -322,13 +323,23 @@ class VelocityFilter:
         elapsed: float,
         reasons: list[str],
     ) -> FilterResult:
-        u, scale = fallback_command(nominal, a_rows, b_rows, self.limits, last, dt)
-        ok, worst = rollout_clear(u.linear, u.angular, near, self.footprint, self._rollout)
-        if ok:
-            reasons.append(f"fallback scale {scale:.3f}")
+        u_fb, scale = fallback_command(nominal, a_rows, b_rows, self.limits, last, dt)
+        u = STOP_COMMAND
+        worst = math.inf
+        # The barrier rows are linear in u; the arc's exact clearance is not. Shrinking the
+        # command along its own direction keeps every proven property (any s' <= s does), so a
+        # few halvings are tried before stopping: turning slowly near a wall is often still safe.
+        for shrink in FALLBACK_SHRINK:
+            cand = Command(shrink * u_fb.linear, shrink * u_fb.angular)
+            ok, worst = rollout_clear(cand.linear, cand.angular, near, self.footprint,
+                                      self._rollout)
+            if ok:
+                u = cand
+                stop = " (stop)" if cand.is_zero() else ""
+                reasons.append(f"fallback scale {scale * shrink:.3f}{stop}")
+                break
         else:
             reasons.append(f"fallback fails the roll-out check (short by {-worst:.4f} m): stop")
-            u = STOP_COMMAND
         _LOG.debug("velocity filter fallback: %s", "; ".join(reasons))
         emergency = self._beyond_comfort(u, last, dt)
         return FilterResult(u, "fallback", differs(u, nominal, self.config.intervention_tolerance),
