@@ -100,7 +100,8 @@ def test_non_finite_points_are_ignored_and_reported(vf: VelocityFilter) -> None:
     pts = np.array([[math.nan, 0.0], [0.4, math.inf], [2.0, 0.0]])
     r = vf.apply(Command(0.1, 0.0), pts, Command(0.1, 0.0), 0.1, scan_ok=True)
     assert r.command == Command(pytest.approx(0.1, abs=1e-6), pytest.approx(0.0, abs=1e-6))
-    assert "2 non-finite points ignored" in r.reason
+    assert "non-finite points ignored" in r.reason
+    assert "2 non-finite points ignored" in r.detail
 
 
 # -- minimal intervention ----------------------------------------------------------------------
@@ -223,7 +224,7 @@ def _corner_scene() -> tuple[np.ndarray, Command, Command]:
 @pytest.mark.parametrize(
     ("failure", "expected"),
     [
-        ("raise", "solver raised RuntimeError"),
+        ("raise", "solver raised"),
         ("unsuccessful", "solver failed"),
         ("garbage", "violates its constraints"),
         ("nan", "violates its constraints"),

@@ -30,6 +30,8 @@ class FilterResult:
         solve_time: wall time [s] the QP took, by the filter's injected clock (0 when none ran).
         emergency: True when the output brakes harder than the comfort limits (emergency
             deceleration in the QP, or the fallback stopping faster than comfort allows).
+        detail: the numbers behind ``reason`` (margins, times, scale). ``reason`` itself is a
+            stable text, so an audit trail keyed on it records changes, not every call.
     """
 
     command: Command
@@ -39,6 +41,7 @@ class FilterResult:
     constraints: int = 0
     solve_time: float = 0.0
     emergency: bool = False
+    detail: str = ""
 
 
 class CommandFilter(Protocol):

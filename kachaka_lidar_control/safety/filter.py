@@ -128,12 +128,32 @@ class VelocityFilter:
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         check_braking_consistency(config, limits)
-        self.limits = limits
-        self.config = config
         self.footprint = footprint
         self._clock = clock
+        self._solver: casadi.Function | None = None
+        self._setup(limits, config)
+
+    def reconfigure(self, limits: Limits | None = None, config: FilterConfig | None = None) -> None:
+        """Apply new limits and/or a new config, validated together.
+
+        The QP is rebuilt only when its shape (``bins``) or its solver changes.
+
+        Raises:
+            ConfigError: when the combination is not braking-consistent (nothing changes then).
+        """
+        new_limits = limits or self.limits
+        new_config = config or self.config
+        check_braking_consistency(new_config, new_limits)
+        if (new_config.bins, new_config.solver) != (self.config.bins, self.config.solver):
+            self._solver = None
+        self._setup(new_limits, new_config)
+
+    def _setup(self, limits: Limits, config: FilterConfig) -> None:
+        self.limits = limits
+        self.config = config
         self._rows = config.bins + N_ACCEL_ROWS
-        self._solver = build_conic(config.solver, self._rows)
+        if self._solver is None:
+            self._solver = build_conic(config.solver, self._rows)
         wv = 2.0 * config.weight_linear ** 2
         ww = 2.0 * config.weight_angular ** 2
         self._h_diag = np.array([wv, ww, SLACK_REGULARISATION, SLACK_REGULARISATION])
@@ -182,33 +202,42 @@ class VelocityFilter:
             return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(),
                                 "no usable obstacle points")
         notes: list[str] = []
+        details: list[str] = []
         if not nominal.is_finite():
             notes.append("non-finite nominal command")
         last_ok = clamp_to_box(last, self.limits)
-        dt_ok = self._usable_dt(dt, notes)
+        dt_ok = self._usable_dt(dt, notes, details)
         near = near_points(pts, self.footprint, self.config.radius_of_interest)
         if near.dropped_invalid:
-            notes.append(f"{near.dropped_invalid} non-finite points ignored")
+            notes.append("non-finite points ignored")
+            details.append(f"{near.dropped_invalid} non-finite points ignored")
         select = closest_per_bin(near, self.config.bins)
         a_rows, b_rows = barrier_rows(near, select, self.config.gamma, self.config.margin)
         u_box = clamp_to_box(nominal, self.limits)
         data = self._qp_data(u_box, a_rows, b_rows, last_ok, dt_ok)
 
-        solved, x, elapsed, why = self._solve_checked(data)
+        solved, x, elapsed, why, detail = self._solve_checked(data)
+        details.append(f"solve {elapsed * 1e3:.3f} ms")
         if solved:
             u = clamp_to_box(Command(float(x[0]), float(x[1])), self.limits)
             ok, worst = rollout_clear(u.linear, u.angular, near, self.footprint, self._rollout)
             if ok:
-                return self._qp_result(nominal, u_box, u, x, data, elapsed, notes)
-            why = f"QP answer fails the roll-out check (clearance short by {-worst:.4f} m)"
+                return self._qp_result(nominal, u_box, u, x, data, elapsed, notes, details)
+            why = "QP answer fails the roll-out check"
+            detail = (f"QP answer ({u.linear:.4f}, {u.angular:.4f}) short of clearance by "
+                      f"{-worst:.4f} m")
+        if detail:
+            details.append(detail)
         return self._fallback(nominal, a_rows, b_rows, near, last_ok, dt_ok, elapsed,
-                              [*notes, why])
+                              [*notes, why], details)
 
     # -- steps -----------------------------------------------------------------------------------
 
-    def _usable_dt(self, dt: float, notes: list[str]) -> float:
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
-            notes.append(f"unusable dt {dt!r}, assumed {self.config.default_dt} s")
+    def _usable_dt(self, dt: float, notes: list[str], details: list[str]) -> float:
+        # dt == 0 is legitimate (two calls at the same instant): nothing may change then.
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt >= 0.0):
+            notes.append("unusable dt")
+            details.append(f"dt {dt!r} replaced by {self.config.default_dt} s")
             return self.config.default_dt
         return min(float(dt), self.config.max_dt)
 
@@ -245,6 +274,7 @@ class VelocityFilter:
 
     def _solve(self, data: QPData) -> tuple[FloatArray, bool, str]:
         """Run the solver once; returns ``(x, success, status)``."""
+        assert self._solver is not None  # built in _setup
         out = self._solver.call({
             "h": self._h, "g": data.g, "a": data.a, "lba": data.lba, "uba": data.uba,
             "lbx": data.lbx, "ubx": data.ubx,
@@ -253,26 +283,31 @@ class VelocityFilter:
         x = np.asarray(out["x"], dtype=np.float64).reshape(-1)
         return x, bool(stats.get("success", False)), str(stats.get("return_status", ""))
 
-    def _solve_checked(self, data: QPData) -> tuple[bool, FloatArray, float, str]:
-        """Solve and run the monitor's constraint check; ``(ok, x, seconds, why_not)``."""
+    def _solve_checked(self, data: QPData) -> tuple[bool, FloatArray, float, str, str]:
+        """Solve and run the monitor's constraint check.
+
+        Returns:
+            ``(ok, x, seconds, why_not, detail)``; ``why_not`` is a stable text.
+        """
         start = self._clock()
         try:
             x, success, status = self._solve(data)
-        except Exception as exc:
+        except Exception as exc:  # any solver error must end in the fallback
             elapsed = self._clock() - start
-            return False, np.zeros(N_VARS), elapsed, f"solver raised {type(exc).__name__}: {exc}"
+            return (False, np.zeros(N_VARS), elapsed, "solver raised",
+                    f"{type(exc).__name__}: {exc}")
         elapsed = self._clock() - start
         if not success:
-            return False, x, elapsed, f"solver failed ({status or 'no status'})"
+            return False, x, elapsed, "solver failed", f"status {status or 'none'}"
         if not math.isfinite(elapsed) or elapsed > self.config.solver_budget:
-            return False, x, elapsed, (
-                f"solver over budget ({elapsed * 1e3:.3f} ms > "
-                f"{self.config.solver_budget * 1e3:.3f} ms)"
+            return False, x, elapsed, "solver over budget", (
+                f"{elapsed * 1e3:.3f} ms > {self.config.solver_budget * 1e3:.3f} ms"
             )
         violation = constraint_violation(x, data)
         if not violation <= self.config.constraint_tolerance:
-            return False, x, elapsed, f"QP answer violates its constraints by {violation:.3g}"
-        return True, x, elapsed, ""
+            return (False, x, elapsed, "QP answer violates its constraints",
+                    f"violation {violation:.3g}")
+        return True, x, elapsed, "", ""
 
     def _qp_result(
         self,
@@ -283,6 +318,7 @@ class VelocityFilter:
         data: QPData,
         elapsed: float,
         notes: list[str],
+        details: list[str],
     ) -> FilterResult:
         tol = self.config.intervention_tolerance
         intervened = differs(u, nominal, tol)
@@ -295,16 +331,15 @@ class VelocityFilter:
             if emergency:
                 reasons.append("emergency deceleration")
         return FilterResult(u, "qp", intervened, "; ".join(reasons), data.rows_used, elapsed,
-                            emergency)
+                            emergency, "; ".join(details))
 
     def _active_causes(self, x: FloatArray, data: QPData) -> list[str]:
         tol = max(1e-7, 10 * self.config.constraint_tolerance)
         ax = data.a @ x
         k = data.rows_used
         out: list[str] = []
-        barrier = int(np.count_nonzero(ax[:k] - data.lba[:k] <= tol))
-        if barrier:
-            out.append(f"obstacle ({barrier} barrier rows active)")
+        if np.any(ax[:k] - data.lba[:k] <= tol):
+            out.append("obstacle")
         nb = self.config.bins
         accel = (ax[nb] - data.lba[nb] <= tol or ax[nb + 1] - data.lba[nb + 1] <= tol
                  or data.uba[nb + 2] - ax[nb + 2] <= tol or data.ubx[0] - x[0] <= tol)
@@ -322,6 +357,7 @@ class VelocityFilter:
         dt: float,
         elapsed: float,
         reasons: list[str],
+        details: list[str],
     ) -> FilterResult:
         u_fb, scale = fallback_command(nominal, a_rows, b_rows, self.limits, last, dt)
         u = STOP_COMMAND
@@ -335,16 +371,17 @@ class VelocityFilter:
                                       self._rollout)
             if ok:
                 u = cand
-                stop = " (stop)" if cand.is_zero() else ""
-                reasons.append(f"fallback scale {scale * shrink:.3f}{stop}")
+                reasons.append("fallback stop" if cand.is_zero() else "fallback scaled")
+                details.append(f"fallback scale {scale * shrink:.4f}")
                 break
         else:
-            reasons.append(f"fallback fails the roll-out check (short by {-worst:.4f} m): stop")
-        _LOG.debug("velocity filter fallback: %s", "; ".join(reasons))
+            reasons.append("fallback fails the roll-out check: stop")
+            details.append(f"fallback scale {scale:.4f} short of clearance by {-worst:.4f} m")
+        _LOG.debug("velocity filter fallback: %s (%s)", "; ".join(reasons), "; ".join(details))
         emergency = self._beyond_comfort(u, last, dt)
         return FilterResult(u, "fallback", differs(u, nominal, self.config.intervention_tolerance),
                             "; ".join(r for r in reasons if r), int(b_rows.size), elapsed,
-                            emergency)
+                            emergency, "; ".join(details))
 
     def _beyond_comfort(self, u: Command, last: Command, dt: float) -> bool:
         lim = self.limits
