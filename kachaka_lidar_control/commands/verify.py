@@ -1,0 +1,67 @@
+"""``kachaka-lidar verify``: run every named property of the safety case and report.
+
+Exit status 0 only when every property holds; 1 when any fails (the report says which and why);
+2 for a usage error (an unknown ``--only`` name). The report is printed either way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from kachaka_lidar_control.safety.verify import all_checks, run_checks
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register ``verify`` and its options on the ``kachaka-lidar`` parser."""
+    parser = subparsers.add_parser(
+        "verify",
+        help="prove and check every safety property (exit 0 only when all hold)",
+        description="Run the z3 proofs, the exhaustive machine checks and the filter checks.",
+    )
+    parser.add_argument("--only", action="append", default=[], metavar="NAME_OR_GROUP",
+                        help="run only this property or group (machine, classifier, filter); "
+                             "repeatable")
+    parser.add_argument("--list", action="store_true", help="list the properties and exit")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object per property instead of the text report")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the selected checks, print the report, return the exit status."""
+    checks = all_checks()
+    if args.list:
+        for c in checks:
+            print(f"{c.group:10s} {c.name}")
+        return 0
+    if args.only:
+        wanted = set(args.only)
+        known = {c.name for c in checks} | {c.group for c in checks}
+        unknown = sorted(wanted - known)
+        if unknown:
+            print(f"unknown property or group: {', '.join(unknown)}", file=sys.stderr)
+            return 2
+        checks = tuple(c for c in checks if c.name in wanted or c.group in wanted)
+    report = run_checks(checks)
+    if args.json:
+        for check, r in report.results:
+            print(json.dumps({"group": check.group, "name": r.name, "method": r.method,
+                              "holds": r.holds, "detail": r.detail,
+                              "seconds": round(r.seconds, 4)}, sort_keys=True))
+    else:
+        print(report.text())
+    return 0 if report.ok else 1
+
+
+def main() -> int:
+    """``python -m kachaka_lidar_control.commands.verify``: the same as ``kachaka-lidar verify``."""
+    parser = argparse.ArgumentParser(prog="kachaka-lidar")
+    add_parser(parser.add_subparsers(dest="command"))
+    return int(run(parser.parse_args(["verify", *sys.argv[1:]])))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
