@@ -145,6 +145,15 @@ def test_a_command_satisfying_every_constraint_passes_unchanged(vf: VelocityFilt
         assert abs(r.command.angular - nominal.angular) <= 1e-6
         assert not r.intervened
         with_rows += r.constraints > 0
+        # The filter skips the solver for a feasible nominal; the QP itself must agree.
+        near = near_points(pts, KACHAKA_FOOTPRINT, CONFIG.radius_of_interest)
+        a, b = barrier_rows(near, closest_per_bin(near, CONFIG.bins), CONFIG.gamma,
+                            CONFIG.margin)
+        data = vf._qp_data(nominal, a, b, last, 0.1)
+        ok, x, _, why, _ = vf._solve_checked(data)
+        assert ok, why
+        assert abs(x[0] - nominal.linear) <= 1e-6
+        assert abs(x[1] - nominal.angular) <= 1e-6
     assert with_rows > 100, "the safe cases should include many with active obstacle rows"
 
 
@@ -265,9 +274,10 @@ def test_solver_over_budget_by_the_injected_clock_uses_the_fallback() -> None:
 
 def test_fallback_keeps_the_nominal_direction() -> None:
     vf = VelocityFilter(LIMITS, CONFIG, clock=iter(np.arange(0.0, 100.0, 1.0)).__next__)
-    pts = wall(0.7)
+    pts = wall(0.45)  # close enough that the nominal needs the QP (which "overruns")
     r = vf.apply(Command(0.3, 0.3), pts, Command(0.3, 0.3), 0.1, scan_ok=True)
     assert r.source == "fallback"
+    assert "over budget" in r.reason
     assert r.command.linear > 0
     assert r.command.angular / r.command.linear == pytest.approx(1.0, rel=1e-9)
 

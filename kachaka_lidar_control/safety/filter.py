@@ -216,8 +216,16 @@ class VelocityFilter:
         u_box = clamp_to_box(nominal, self.limits)
         data = self._qp_data(u_box, a_rows, b_rows, last_ok, dt_ok)
 
-        solved, x, elapsed, why, detail = self._solve_checked(data)
-        details.append(f"solve {elapsed * 1e3:.3f} ms")
+        x_nominal = np.array([u_box.linear, u_box.angular, 0.0, 0.0])
+        if constraint_violation(x_nominal, data) <= 0.0:
+            # The objective is separable and strictly convex with its minimum at (u_box, 0, 0)
+            # over the slacks' bounds: when that point is feasible it IS the QP's unique optimum,
+            # so the solver is skipped (exact minimal intervention, and most calls are these).
+            solved, x, elapsed, why, detail = True, x_nominal, 0.0, "", ""
+            details.append("nominal feasible: solver skipped")
+        else:
+            solved, x, elapsed, why, detail = self._solve_checked(data)
+            details.append(f"solve {elapsed * 1e3:.3f} ms")
         if solved:
             u = clamp_to_box(Command(float(x[0]), float(x[1])), self.limits)
             ok, worst = rollout_clear(u.linear, u.angular, near, self.footprint, self._rollout)
@@ -395,13 +403,8 @@ def constraint_violation(x: FloatArray, data: QPData) -> float:
     if x.shape != (N_VARS,) or not np.all(np.isfinite(x)):
         return math.inf
     ax = data.a @ x
-    worst = max(
-        float(np.max(data.lbx - x)),
-        float(np.max(x - data.ubx)),
-        float(np.max(data.lba - ax)),
-        float(np.max(ax - data.uba)),
-    )
-    return max(worst, 0.0)
+    worst = np.concatenate((data.lbx - x, x - data.ubx, data.lba - ax, ax - data.uba)).max()
+    return max(float(worst), 0.0)
 
 
 def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:

@@ -72,23 +72,28 @@ def near_points(
     Returns:
         The kept points with distances and outward unit normals.
     """
-    finite = np.isfinite(points).all(axis=1)
-    pts = points[finite]
-    qx = np.clip(pts[:, 0], footprint.x_back, footprint.x_front)
-    qy = np.clip(pts[:, 1], -footprint.half_width, footprint.half_width)
-    dx = pts[:, 0] - qx
-    dy = pts[:, 1] - qy
+    finite_all = bool(np.isfinite(points).all())
+    finite = np.ones(points.shape[0], dtype=bool) if finite_all else np.isfinite(points).all(axis=1)
+    pts = points if finite_all else points[finite]
+    px = pts[:, 0]
+    py = pts[:, 1]
+    # np.minimum/np.maximum rather than np.clip: the same result with less per-call overhead.
+    dx = px - np.minimum(np.maximum(px, footprint.x_back), footprint.x_front)
+    dy = py - np.minimum(np.maximum(py, -footprint.half_width), footprint.half_width)
     h = np.hypot(dx, dy)
     outside = h > 0.0
     keep = outside & (h <= radius)
     hk = h[keep]
-    normal = np.column_stack((dx[keep] / hk, dy[keep] / hk))
+    normal = np.empty((hk.size, 2))
+    np.divide(dx[keep], hk, out=normal[:, 0])
+    np.divide(dy[keep], hk, out=normal[:, 1])
+    n_outside = int(np.count_nonzero(outside))
     return PointSet(
         points=pts[keep],
         h=hk,
         normal=normal,
-        dropped_inside=int(np.count_nonzero(~outside)),
-        dropped_invalid=int(np.count_nonzero(~finite)),
+        dropped_inside=int(px.size - n_outside),
+        dropped_invalid=int(points.shape[0] - px.size),
     )
 
 
@@ -100,12 +105,15 @@ def closest_per_bin(near: PointSet, bins: int) -> IntArray:
     if near.h.size == 0:
         return np.zeros(0, dtype=np.intp)
     bearing = np.arctan2(near.points[:, 1], near.points[:, 0])
-    idx = np.floor((bearing + math.pi) * (bins / (2.0 * math.pi))).astype(np.intp)
-    idx = np.clip(idx, 0, bins - 1)
-    order = np.lexsort((near.h, idx))
+    idx = ((bearing + math.pi) * (bins / (2.0 * math.pi))).astype(np.intp)
+    np.minimum(idx, bins - 1, out=idx)  # bearing == pi exactly
+    # One sort on (bin, distance): h is below the radius of interest (<= 10 m) < 16, so
+    # bin * 16 + h orders by bin first, then by distance.
+    order = np.argsort(idx * 16.0 + near.h, kind="stable")
     sorted_bins = idx[order]
-    first = np.ones(order.size, dtype=bool)
-    first[1:] = sorted_bins[1:] != sorted_bins[:-1]
+    first = np.empty(order.size, dtype=bool)
+    first[0] = True
+    np.not_equal(sorted_bins[1:], sorted_bins[:-1], out=first[1:])
     return np.asarray(order[first], dtype=np.intp)
 
 
