@@ -14,6 +14,11 @@ from typing import Any
 from kachaka_lidar_control.safety.verify import all_checks, run_checks
 
 
+def _out(text: str) -> None:
+    # sys.stdout rather than print: the house rule keeps print out of the package (cli.py aside).
+    sys.stdout.write(text + "\n")
+
+
 def add_parser(subparsers: Any) -> None:
     """Register ``verify`` and its options on the ``kachaka-lidar`` parser."""
     parser = subparsers.add_parser(
@@ -35,24 +40,24 @@ def run(args: argparse.Namespace) -> int:
     checks = all_checks()
     if args.list:
         for c in checks:
-            print(f"{c.group:10s} {c.name}")
+            _out(f"{c.group:10s} {c.name}")
         return 0
     if args.only:
         wanted = set(args.only)
         known = {c.name for c in checks} | {c.group for c in checks}
         unknown = sorted(wanted - known)
         if unknown:
-            print(f"unknown property or group: {', '.join(unknown)}", file=sys.stderr)
+            sys.stderr.write(f"unknown property or group: {', '.join(unknown)}\n")
             return 2
         checks = tuple(c for c in checks if c.name in wanted or c.group in wanted)
     report = run_checks(checks)
     if args.json:
         for check, r in report.results:
-            print(json.dumps({"group": check.group, "name": r.name, "method": r.method,
+            _out(json.dumps({"group": check.group, "name": r.name, "method": r.method,
                               "holds": r.holds, "detail": r.detail,
                               "seconds": round(r.seconds, 4)}, sort_keys=True))
     else:
-        print(report.text())
+        _out(report.text())
     return 0 if report.ok else 1
 
 
