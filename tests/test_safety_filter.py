@@ -313,3 +313,37 @@ def test_random_scenes_always_give_safe_commands(vf: VelocityFilter) -> None:
 def test_braking_inconsistent_gamma_is_rejected() -> None:
     with pytest.raises(ConfigError, match="gamma"):
         VelocityFilter(LIMITS, FilterConfig(gamma=3.0))
+
+
+# -- acceleration and emergency deceleration ---------------------------------------------------
+
+
+def test_comfort_limits_without_an_obstacle_and_no_emergency(vf: VelocityFilter) -> None:
+    r = vf.apply(Command(0.0, -1.5), np.zeros((0, 2)), Command(0.3, 1.5), 0.1, scan_ok=True)
+    assert r.command.linear == pytest.approx(0.25, abs=1e-6)   # 0.5 m/s^2 comfort
+    assert r.command.angular == pytest.approx(1.2, abs=1e-6)   # 3 rad/s^2 comfort
+    assert not r.emergency
+    assert "acceleration limit" in r.reason
+
+
+def test_emergency_deceleration_only_when_an_obstacle_needs_it(vf: VelocityFilter) -> None:
+    # A wall appears 0.2 m ahead of the front edge at full speed: comfort braking (0.25 m/s)
+    # would violate the barrier, so the QP brakes harder, within the emergency limit.
+    r = vf.apply(Command(0.3, 0.0), wall(0.44), Command(0.3, 0.0), 0.1, scan_ok=True)
+    assert r.emergency
+    assert r.command.linear < 0.25 - 1e-6
+    assert r.command.linear >= 0.3 - 1.5 * 0.1 - 1e-6
+    assert_safe(vf, r.command, wall(0.44))
+
+
+def test_reconfigure_applies_new_limits_and_rejects_inconsistent_ones() -> None:
+    vf = VelocityFilter(LIMITS, CONFIG)
+    slow = Limits(max_linear_speed=0.1)
+    vf.reconfigure(limits=slow)
+    r = vf.apply(Command(0.3, 0.0), np.zeros((0, 2)), Command(0.1, 0.0), 0.1, scan_ok=True)
+    assert r.command.linear == pytest.approx(0.1)
+    with pytest.raises(ConfigError):
+        vf.reconfigure(config=FilterConfig(gamma=19.0))
+    assert vf.limits == slow
+    vf.reconfigure(config=FilterConfig(solver="qpoases", solver_budget=0.1))
+    assert vf.config.solver == "qpoases"

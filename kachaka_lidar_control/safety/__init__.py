@@ -10,6 +10,9 @@ from kachaka_lidar_control.safety.config import FilterConfig
 from kachaka_lidar_control.safety.filter import VelocityFilter
 from kachaka_lidar_control.safety.limits import Limits
 
+# estimation has a FilterConfig of its own (the Kalman filter's): this alias avoids the clash.
+VelocityFilterConfig = FilterConfig
+
 __all__ = [
     "BoxFilter",
     "CommandFilter",
@@ -17,5 +20,6 @@ __all__ = [
     "FilterResult",
     "Limits",
     "VelocityFilter",
+    "VelocityFilterConfig",
     "clamp_to_box",
 ]

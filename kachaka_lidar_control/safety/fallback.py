@@ -62,7 +62,8 @@ def component_scale(value: float, low: float, high: float) -> float:
 
 def accel_scale(u_box: Command, last: Command, dt: float, limits: Limits) -> float:
     """Factor in ``[0, 1]`` that keeps ``s * u_box`` within the acceleration limits' growth."""
-    v_lo = last.linear - limits.max_linear_decel * dt
+    # Growth away from zero is acceleration, in either direction.
+    v_lo = last.linear - limits.max_linear_accel * dt
     v_hi = last.linear + limits.max_linear_accel * dt
     w_lo = last.angular - limits.max_angular_accel * dt
     w_hi = last.angular + limits.max_angular_accel * dt

@@ -260,11 +260,22 @@ class VelocityFilter:
         uba = np.full(self._rows, np.inf)
         lba[:k] = b_rows
         nb = cfg.bins
-        lba[nb] = last.linear - lim.max_linear_decel * dt
+        # The emergency slacks relax only the bound on the side of zero: they brake, never
+        # accelerate. Forward (v_last >= 0): v may drop by decel*dt, or more with s_v. Reversing
+        # (only with allow_reverse): speeding up backwards is an acceleration; braking towards
+        # zero uses the comfort deceleration (anything harder is the fallback's).
+        if last.linear >= 0.0:
+            lba[nb] = last.linear - lim.max_linear_decel * dt
+            v_up = last.linear + lim.max_linear_accel * dt
+        else:
+            lba[nb] = last.linear - lim.max_linear_accel * dt
+            a[nb, 2] = 0.0
+            v_up = last.linear + lim.max_linear_decel * dt
         lba[nb + 1] = last.angular - lim.max_angular_accel * dt
         uba[nb + 2] = last.angular + lim.max_angular_accel * dt
-        v_hi = min(lim.max_linear_speed, max(lim.min_linear_speed,
-                                             last.linear + lim.max_linear_accel * dt))
+        a[nb + 1, 3] = 1.0 if last.angular > 0.0 else 0.0     # turning left: relax the lower
+        a[nb + 2, 3] = -1.0 if last.angular < 0.0 else 0.0    # turning right: relax the upper
+        v_hi = min(lim.max_linear_speed, max(lim.min_linear_speed, v_up))
         lbx = np.array([lim.min_linear_speed, -lim.max_angular_speed, 0.0, 0.0])
         ubx = np.array([
             v_hi,

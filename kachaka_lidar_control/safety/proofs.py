@@ -111,7 +111,7 @@ def fallback_model() -> FallbackModel:
     none = z3.And(z3.Not(approaching), z3.Not(rest_exists))
     s_barrier = z3.If(none, z3.RealVal(1), _min(z3.RealVal(1), _max(z3.RealVal(0), lowest)))
     s_acc = _min(
-        component_scale_z3(v_box, v_last - dec * dt, v_last + acc * dt),
+        component_scale_z3(v_box, v_last - acc * dt, v_last + acc * dt),
         component_scale_z3(w_box, w_last - yaw * dt, w_last + yaw * dt),
     )
     scale = _min(s_barrier, s_acc)
