@@ -42,45 +42,56 @@ def scene(rng: np.random.Generator, rows: int, bins: int = 72) -> np.ndarray:
     return np.column_stack((r * np.cos(phi), r * np.sin(phi)))
 
 
-def run(solver: str, rows: int, calls: int, seed: int) -> dict[str, float]:
-    """Time ``calls`` filter calls on random scenes with ``rows`` occupied bins.
+SOLVERS = ("daqp", "qpoases")
 
-    The last output fed back is the filter's own previous output (as in the supervisor), and the
+
+def run(rows: int, calls: int, seed: int) -> dict[str, dict[str, float]]:
+    """Time ``calls`` filter calls per solver on random scenes with ``rows`` occupied bins.
+
+    Both solvers see the same scenes and nominal commands, interleaved call by call (the order
+    alternating), so a change of the machine's load during the run affects both alike. Each
+    filter feeds back its own previous output as the last command, as the supervisor does; the
     scene changes every 10 calls, so obstacles appear suddenly and the QP and the fallback both
     get exercised.
     """
     rng = np.random.default_rng(seed)
-    vf = VelocityFilter(Limits(), FilterConfig(solver=solver, solver_budget=0.1))
+    filters = {s: VelocityFilter(Limits(), FilterConfig(solver=s, solver_budget=0.1))
+               for s in SOLVERS}
     scenes = [scene(rng, rows) for _ in range(max(1, calls // 10))]
-    total: list[float] = []
-    cpu: list[float] = []
-    solve: list[float] = []
-    used = 0
-    sources: Counter[str] = Counter()
-    last = Command()
+    wall: dict[str, list[float]] = {s: [] for s in SOLVERS}
+    cpu: dict[str, list[float]] = {s: [] for s in SOLVERS}
+    solve: dict[str, list[float]] = {s: [] for s in SOLVERS}
+    used: Counter[str] = Counter()
+    fallbacks: Counter[str] = Counter()
+    last = {s: Command() for s in SOLVERS}
     for k in range(calls):
         pts = scenes[(k // 10) % len(scenes)]
         nominal = Command(float(rng.uniform(0.0, 0.3)), float(rng.uniform(-1.57, 1.57)))
-        start = time.perf_counter()
-        start_cpu = time.thread_time()
-        result = vf.apply(nominal, pts, last, 0.1, scan_ok=True)
-        cpu.append(time.thread_time() - start_cpu)
-        total.append(time.perf_counter() - start)
-        last = result.command
-        if result.solve_time > 0.0:
-            solve.append(result.solve_time)
-        used += result.constraints
-        sources[result.source] += 1
-    t = np.array(total[calls // 10:]) * 1e6  # the first calls warm caches up
-    c = np.array(cpu[calls // 10:]) * 1e6
-    s = np.array(solve) * 1e6 if solve else np.zeros(1)
-    return {
-        "p50": float(np.percentile(t, 50)), "p99": float(np.percentile(t, 99)),
-        "cpu_p50": float(np.percentile(c, 50)), "cpu_p99": float(np.percentile(c, 99)),
-        "solve_p50": float(np.percentile(s, 50)), "solve_p99": float(np.percentile(s, 99)),
-        "solved": len(solve) / calls, "rows": used / calls,
-        "fallback": sources["fallback"] / calls,
-    }
+        for solver in (SOLVERS if k % 2 == 0 else SOLVERS[::-1]):
+            vf = filters[solver]
+            start = time.perf_counter()
+            start_cpu = time.thread_time()
+            result = vf.apply(nominal, pts, last[solver], 0.1, scan_ok=True)
+            cpu[solver].append(time.thread_time() - start_cpu)
+            wall[solver].append(time.perf_counter() - start)
+            last[solver] = result.command
+            if result.solve_time > 0.0:
+                solve[solver].append(result.solve_time)
+            used[solver] += result.constraints
+            fallbacks[solver] += result.source == "fallback"
+    out: dict[str, dict[str, float]] = {}
+    for solver in SOLVERS:
+        t = np.array(wall[solver][calls // 10:]) * 1e6  # the first calls warm caches up
+        c = np.array(cpu[solver][calls // 10:]) * 1e6
+        sv = np.array(solve[solver]) * 1e6 if solve[solver] else np.zeros(1)
+        out[solver] = {
+            "p50": float(np.percentile(t, 50)), "p99": float(np.percentile(t, 99)),
+            "cpu_p50": float(np.percentile(c, 50)), "cpu_p99": float(np.percentile(c, 99)),
+            "solve_p50": float(np.percentile(sv, 50)), "solve_p99": float(np.percentile(sv, 99)),
+            "solved": len(solve[solver]) / calls, "rows": used[solver] / calls,
+            "fallback": fallbacks[solver] / calls,
+        }
+    return out
 
 
 def main() -> None:
@@ -90,16 +101,18 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     print(f"# {platform.machine()}, Python {platform.python_version()}, "
-          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {args.calls} calls per row")
+          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {args.calls} calls per row "
+          "and solver, interleaved")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"# load average at start: {load:.2f} on {os.cpu_count()} cores")
     print("| solver | barrier rows (of 72) | apply p50 [us] | apply p99 [us] "
           "| apply CPU p50 [us] | apply CPU p99 [us] "
           "| calls that ran the solver | solver p50 [us] | solver p99 [us] | fallback share |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for solver in ("daqp", "qpoases"):
+    results = {rows: run(rows, args.calls, args.seed) for rows in ROWS}
+    for solver in SOLVERS:
         for rows in ROWS:
-            m = run(solver, rows, args.calls, args.seed)
+            m = results[rows][solver]
             print(f"| {solver} | {m['rows']:.0f} | {m['p50']:.0f} | {m['p99']:.0f} "
                   f"| {m['cpu_p50']:.0f} | {m['cpu_p99']:.0f} "
                   f"| {m['solved']:.0%} | {m['solve_p50']:.0f} | {m['solve_p99']:.0f} "

@@ -347,3 +347,26 @@ def test_reconfigure_applies_new_limits_and_rejects_inconsistent_ones() -> None:
     assert vf.limits == slow
     vf.reconfigure(config=FilterConfig(solver="qpoases", solver_budget=0.1))
     assert vf.config.solver == "qpoases"
+
+
+def test_nominal_feasibility_shortcut_equals_the_full_constraint_check(vf: VelocityFilter) -> None:
+    from kachaka_lidar_control.safety.filter import constraint_violation, nominal_feasible
+
+    rng = np.random.default_rng(12)
+    agree = {True: 0, False: 0}
+    for _ in range(400):
+        n = int(rng.integers(0, 40))
+        r = rng.uniform(0.15, 1.2, n)
+        phi = rng.uniform(-math.pi, math.pi, n)
+        pts = np.column_stack((r * np.cos(phi), r * np.sin(phi)))
+        near = near_points(pts, KACHAKA_FOOTPRINT, CONFIG.radius_of_interest)
+        a, b = barrier_rows(near, closest_per_bin(near, CONFIG.bins), CONFIG.gamma,
+                            CONFIG.margin)
+        u = Command(float(rng.uniform(0, 0.3)), float(rng.uniform(-1.57, 1.57)))
+        last = Command(float(rng.uniform(0, 0.3)), float(rng.uniform(-1.57, 1.57)))
+        data = vf._qp_data(u, a, b, last, float(rng.uniform(0.0, 0.5)))
+        full = constraint_violation(np.array([u.linear, u.angular, 0.0, 0.0]), data) <= 0.0
+        assert nominal_feasible(u, a, b, data) == full
+        agree[full] += 1
+    assert agree[True] > 20
+    assert agree[False] > 20

@@ -217,7 +217,7 @@ class VelocityFilter:
         data = self._qp_data(u_box, a_rows, b_rows, last_ok, dt_ok)
 
         x_nominal = np.array([u_box.linear, u_box.angular, 0.0, 0.0])
-        if constraint_violation(x_nominal, data) <= 0.0:
+        if nominal_feasible(u_box, a_rows, b_rows, data):
             # The objective is separable and strictly convex with its minimum at (u_box, 0, 0)
             # over the slacks' bounds: when that point is feasible it IS the QP's unique optimum,
             # so the solver is skipped (exact minimal intervention, and most calls are these).
@@ -407,6 +407,24 @@ class VelocityFilter:
         slack = 1e-9
         return bool(last.linear - u.linear > lim.max_linear_decel * dt + slack
                     or abs(last.angular - u.angular) > lim.max_angular_accel * dt + slack)
+
+
+def nominal_feasible(u: Command, a_rows: FloatArray, b_rows: FloatArray, data: QPData) -> bool:
+    """Whether ``(u, 0, 0)`` meets every bound and row of ``data`` exactly (no tolerance).
+
+    Equivalent to ``constraint_violation(x, data) <= 0`` for ``x = (u, 0, 0)``, with scalar
+    checks for the bounds and the three acceleration rows (the slack columns are zero).
+    """
+    v, w = u.linear, u.angular
+    lbx, ubx, lba, uba = data.lbx, data.ubx, data.lba, data.uba
+    nb = lba.size - N_ACCEL_ROWS
+    if not (lbx[0] <= v <= ubx[0] and lbx[1] <= w <= ubx[1]):
+        return False
+    if not (v >= lba[nb] and w >= lba[nb + 1] and w <= uba[nb + 2]):
+        return False
+    if b_rows.size == 0:
+        return True
+    return bool(np.all(a_rows[:, 0] * v + a_rows[:, 1] * w >= b_rows))
 
 
 def constraint_violation(x: FloatArray, data: QPData) -> float:

@@ -75,8 +75,17 @@ def near_points(
     finite_all = bool(np.isfinite(points).all())
     finite = np.ones(points.shape[0], dtype=bool) if finite_all else np.isfinite(points).all(axis=1)
     pts = points if finite_all else points[finite]
+    n_finite = pts.shape[0]
+    # A cheap box test first: most points of a scan are far away, and only the points inside the
+    # footprint grown by `radius` can be within `radius` of it.
     px = pts[:, 0]
     py = pts[:, 1]
+    box = ((px >= footprint.x_back - radius) & (px <= footprint.x_front + radius)
+           & (np.abs(py) <= footprint.half_width + radius))
+    if not box.all():
+        pts = pts[box]
+        px = pts[:, 0]
+        py = pts[:, 1]
     # np.minimum/np.maximum rather than np.clip: the same result with less per-call overhead.
     dx = px - np.minimum(np.maximum(px, footprint.x_back), footprint.x_front)
     dy = py - np.minimum(np.maximum(py, -footprint.half_width), footprint.half_width)
@@ -93,7 +102,7 @@ def near_points(
         h=hk,
         normal=normal,
         dropped_inside=int(px.size - n_outside),
-        dropped_invalid=int(points.shape[0] - px.size),
+        dropped_invalid=int(points.shape[0] - n_finite),
     )
 
 
