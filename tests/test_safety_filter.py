@@ -45,7 +45,7 @@ def assert_safe(vf: VelocityFilter, u: Command, points: np.ndarray) -> None:
     near = near_points(points, KACHAKA_FOOTPRINT, CONFIG.radius_of_interest)
     a, b = barrier_rows(near, closest_per_bin(near, CONFIG.bins), CONFIG.gamma, CONFIG.margin)
     assert np.all(a @ np.array([u.linear, u.angular]) >= b - 1e-6)
-    ok, _ = rollout_clear(u.linear, u.angular, near, KACHAKA_FOOTPRINT, vf._rollout)
+    ok, _ = rollout_clear(u.linear, u.angular, near, KACHAKA_FOOTPRINT, vf.rollout_model)
     assert ok
 
 
@@ -129,7 +129,7 @@ def _random_safe_cases(vf: VelocityFilter, rng: np.random.Generator, count: int)
         if np.any(a @ u < b):
             continue
         if not rollout_clear(nominal.linear, nominal.angular, near, KACHAKA_FOOTPRINT,
-                             vf._rollout)[0]:
+                             vf.rollout_model)[0]:
             continue
         made += 1
         yield nominal, pts, last
@@ -306,7 +306,7 @@ def test_random_scenes_always_give_safe_commands(vf: VelocityFilter) -> None:
         near = near_points(pts, KACHAKA_FOOTPRINT, CONFIG.radius_of_interest)
         assert in_box(out.command)
         assert rollout_clear(out.command.linear, out.command.angular, near, KACHAKA_FOOTPRINT,
-                             vf._rollout)[0]
+                             vf.rollout_model)[0]
     assert sources == {"qp", "fallback"}
 
 

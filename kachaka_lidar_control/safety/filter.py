@@ -133,6 +133,11 @@ class VelocityFilter:
         self._solver: casadi.Function | None = None
         self._setup(limits, config)
 
+    @property
+    def rollout_model(self) -> RolloutModel:
+        """How the exact run-time check rolls a command out (horizon, braking, clearance)."""
+        return self._rollout
+
     def reconfigure(self, limits: Limits | None = None, config: FilterConfig | None = None) -> None:
         """Apply new limits and/or a new config, validated together.
 

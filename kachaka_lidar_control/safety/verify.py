@@ -411,7 +411,7 @@ def filter_invariants(scenes: int = 200) -> PropertyResult:
         near = near_points(pts, KACHAKA_FOOTPRINT, cfg.radius_of_interest)
         in_box = (0.0 <= out.linear <= lim.max_linear_speed
                   and abs(out.angular) <= lim.max_angular_speed)
-        clear, _ = rollout_clear(out.linear, out.angular, near, KACHAKA_FOOTPRINT, vf._rollout)
+        clear, _ = rollout_clear(out.linear, out.angular, near, KACHAKA_FOOTPRINT, vf.rollout_model)
         if not (in_box and clear and stale.is_zero() and out.is_finite()):
             bad.append(f"scene {k}: {out} box={in_box} clear={clear} stale={stale}")
     return PropertyResult("filter_invariants", f"{scenes} random scenes (fixed seed)", not bad,
