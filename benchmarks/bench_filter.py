@@ -3,6 +3,7 @@
 Run from the repository root::
 
     python benchmarks/bench_filter.py [--calls 2000] [--seed 1]
+    python benchmarks/bench_filter.py --barn [PLANNER] [--noise 0.01] [--dropout 0.05]
 
 Each scene is a ring of scan points around the robot (400 points, like one Kachaka scan) of which
 the points inside the radius of interest fill ``rows`` of the 72 bearing bins; the nominal command
@@ -22,9 +23,11 @@ import os
 import platform
 import time
 from collections import Counter
+from dataclasses import dataclass
 
 import numpy as np
 
+from kachaka_lidar_control.planners.base import Observation
 from kachaka_lidar_control.safety import FilterConfig, Limits, VelocityFilter
 from kachaka_lidar_control.types import Command
 
@@ -94,12 +97,62 @@ def run(rows: int, calls: int, seed: int) -> dict[str, dict[str, float]]:
     return out
 
 
+@dataclass
+class _Reckless:
+    """Always full speed straight ahead; a guard distance of 0 so only the filter can stop it."""
+
+    name: str = "reckless_test"
+    budget_s: float = 0.005
+    guard_distance: float | None = 0.0
+
+    def plan(self, observation: Observation) -> Command:
+        del observation
+        return Command(0.3, 0.0)
+
+
+def barn_check(planner: str, noise: float, dropout: float) -> None:
+    """Run ``planner`` through the filter in the project simulator on every BARN world."""
+    from kachaka_lidar_control.planners import default_registry
+    from kachaka_lidar_control.planners.base import PlannerEntry
+    from kachaka_lidar_control.sim.barn import available_barn_worlds
+    from kachaka_lidar_control.sim.episode import run_barn
+    from kachaka_lidar_control.sim.lidar import LidarConfig
+
+    registry = default_registry(discover=False)
+    registry.register(PlannerEntry("reckless_test", None, lambda c, b: _Reckless(),
+                                   "always 0.3 m/s ahead (filter test)", test_only=True))
+    outcomes: Counter[str] = Counter()
+    clearance = math.inf
+    start = time.perf_counter()
+    for index in available_barn_worlds():
+        result = run_barn(
+            index, planner, seed=index, registry=registry,
+            command_filter=VelocityFilter(Limits(), FilterConfig()),
+            lidar=LidarConfig(noise_std=noise, dropout_prob=dropout), record_trajectory=False,
+        )
+        outcomes[result.outcome] += 1
+        clearance = min(clearance, result.summary.min_clearance)
+        if result.outcome == "collision":
+            print(f"COLLISION in BARN world {index}: {result.collisions[:1]}")
+    print(f"# {planner} through VelocityFilter, noise {noise} m, dropout {dropout}: "
+          f"{dict(outcomes)}, collisions {outcomes['collision']}, smallest clearance "
+          f"{clearance:.4f} m, {time.perf_counter() - start:.0f} s")
+
+
 def main() -> None:
-    """Print a markdown table of the measurements."""
+    """Print a markdown table of the measurements (or run the BARN check with ``--barn``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--barn", metavar="PLANNER", nargs="?", const="reckless_test",
+                        help="instead: run PLANNER (default: a reckless full-speed test planner) "
+                             "with the filter in the simulator on the 50 BARN worlds")
+    parser.add_argument("--noise", type=float, default=0.01, help="LiDAR noise std [m] (--barn)")
+    parser.add_argument("--dropout", type=float, default=0.05, help="dropout share (--barn)")
     args = parser.parse_args()
+    if args.barn:
+        barn_check(args.barn, args.noise, args.dropout)
+        return
     print(f"# {platform.machine()}, Python {platform.python_version()}, "
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {args.calls} calls per row "
           "and solver, interleaved")
