@@ -73,3 +73,17 @@ def test_cli_exit_status(
     monkeypatch.setattr("kachaka_lidar_control.commands.verify.all_checks", lambda: bad)
     assert cli.main(["verify"]) == 1
     assert "FAIL  fails" in capsys.readouterr().out
+
+
+def test_cli_list_and_json(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    assert cli.main(["verify", "--list"]) == 0
+    listed = capsys.readouterr().out.split()
+    assert "transition_relation_matches_policy" in listed
+    assert cli.main(["verify", "--json", "--only", "braking_consistency"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1
+    record = json.loads(lines[0])
+    assert record["name"] == "braking_consistency"
+    assert record["holds"] is True
