@@ -257,8 +257,22 @@ def test_injected_solver_failure_uses_the_fallback(
     pts, nominal, last = _corner_scene()
     r = vf.apply(nominal, pts, last, 0.1, scan_ok=True)
     assert r.source == "fallback"
+    assert r.intervened  # counted and audited by the supervisor
     assert expected in r.reason
     assert_safe(vf, r.command, pts)
+
+
+def test_a_fallback_equal_to_the_nominal_still_counts_as_an_intervention(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    vf = VelocityFilter(LIMITS, CONFIG)
+    monkeypatch.setattr(vf, "_solve", lambda data: (np.zeros(4), False, "injected"))
+    # open space, nominal outside the acceleration window: the solver runs (and "fails"), the
+    # fallback's scaling keeps the nominal's magnitude bounded by the acceleration only
+    r = vf.apply(Command(0.0, 0.1), np.zeros((0, 2)), Command(0.0, 0.5), 0.1, scan_ok=True)
+    assert r.source == "fallback"
+    assert r.command == Command(0.0, 0.1)
+    assert r.intervened
 
 
 def test_solver_over_budget_by_the_injected_clock_uses_the_fallback() -> None:

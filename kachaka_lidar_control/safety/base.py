@@ -24,7 +24,9 @@ class FilterResult:
     Attributes:
         command: the command to publish [m/s, rad/s].
         source: "qp", "fallback", "clamp" or "stop" (what produced ``command``).
-        intervened: True when ``command`` differs from the nominal beyond the tolerance.
+        intervened: True when ``command`` differs from the nominal beyond the tolerance, and
+            always when the fallback produced it (a fallback is an intervention even when it
+            happens to equal the nominal: the issue counts and audits every one).
         reason: why it intervened or fell back ("" when it did not).
         constraints: number of collision constraints considered (barrier rows in use).
         solve_time: wall time [s] the QP took, by the filter's injected clock (0 when none ran).

@@ -403,9 +403,8 @@ class VelocityFilter:
             details.append(f"fallback scale {scale:.4f} short of clearance by {-worst:.4f} m")
         _LOG.debug("velocity filter fallback: %s (%s)", "; ".join(reasons), "; ".join(details))
         emergency = self._beyond_comfort(u, last, dt)
-        return FilterResult(u, "fallback", differs(u, nominal, self.config.intervention_tolerance),
-                            "; ".join(r for r in reasons if r), int(b_rows.size), elapsed,
-                            emergency, "; ".join(details))
+        return FilterResult(u, "fallback", True, "; ".join(r for r in reasons if r),
+                            int(b_rows.size), elapsed, emergency, "; ".join(details))
 
     def _beyond_comfort(self, u: Command, last: Command, dt: float) -> bool:
         lim = self.limits
