@@ -94,6 +94,86 @@ def build_conic(solver: str, rows: int) -> casadi.Function:
         return casadi.conic("velocity_filter", solver, shape, opts)
 
 
+class BufferedQP:
+    """The conic wrapped in a casadi ``Function`` evaluated through a ``FunctionBuffer``.
+
+    A plain ``Function.call`` from Python costs about 90 us for this 4-variable QP, of which the
+    solver itself takes about 20 us; the rest is argument conversion. The buffer binds
+    preallocated numpy arrays once, so a solve is a copy into them and a trigger (a few us).
+    The buffer gives no solver statistics: the monitor checks every answer against its
+    constraints anyway, and :meth:`status` asks the conic itself when an answer fails.
+
+    Invariant: the bound arrays are never rebound (only written in place), so the pointers the
+    buffer holds stay valid for the object's lifetime.
+    """
+
+    def __init__(self, conic: casadi.Function, rows: int) -> None:
+        self.conic = conic
+        self.rows = rows
+        h = casadi.MX.sym("h", N_VARS)
+        g = casadi.MX.sym("g", N_VARS)
+        a = casadi.MX.sym("a", rows, N_VARS)
+        lba = casadi.MX.sym("lba", rows)
+        uba = casadi.MX.sym("uba", rows)
+        lbx = casadi.MX.sym("lbx", N_VARS)
+        ubx = casadi.MX.sym("ubx", N_VARS)
+        sol = conic(h=casadi.diag(h), g=g, a=a, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+        self.function = casadi.Function("velocity_filter_qp", [h, g, a, lba, uba, lbx, ubx],
+                                        [sol["x"]])
+        self.h = np.zeros(N_VARS)
+        self.g = np.zeros(N_VARS)
+        self.a = np.zeros(rows * N_VARS)  # column-major, as casadi stores a dense matrix
+        self.lba = np.zeros(rows)
+        self.uba = np.zeros(rows)
+        self.lbx = np.zeros(N_VARS)
+        self.ubx = np.zeros(N_VARS)
+        self.x = np.zeros(N_VARS)
+        # Typed as Any: casadi's stubs declare a (buffer, size) signature, but the Python
+        # binding of 3.8 accepts only (index, memoryview) and takes the size from the view.
+        buffer: Any
+        buffer, self._trigger = self.function.buffer()
+        for i, arr in enumerate((self.h, self.g, self.a, self.lba, self.uba, self.lbx, self.ubx)):
+            buffer.set_arg(i, arr.data)
+        buffer.set_res(0, self.x.data)
+        self._buffer = buffer
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Solve a trivial problem through both paths once, with fd 1 silenced.
+
+        qpOASES prints its banner when a memory block is first used, not when it is built, so
+        the first real solve would print it.
+        """
+        data = QPData(
+            g=np.zeros(N_VARS), a=np.zeros((self.rows, N_VARS)),
+            lba=np.full(self.rows, -np.inf), uba=np.full(self.rows, np.inf),
+            lbx=np.full(N_VARS, -1.0), ubx=np.full(N_VARS, 1.0), rows_used=0,
+        )
+        ones = np.ones(N_VARS)
+        with _quiet_stdout():
+            self.solve(ones, data)
+            self.status(casadi.DM(casadi.Sparsity.diag(N_VARS), ones.tolist()), data)
+
+    def solve(self, h_diag: FloatArray, data: QPData) -> FloatArray:
+        """Copy ``data`` in, solve, return a copy of the primal solution."""
+        self.h[:] = h_diag
+        self.g[:] = data.g
+        self.a[:] = data.a.ravel(order="F")
+        self.lba[:] = data.lba
+        self.uba[:] = data.uba
+        self.lbx[:] = data.lbx
+        self.ubx[:] = data.ubx
+        self._trigger()
+        return self.x.copy()
+
+    def status(self, h: casadi.DM, data: QPData) -> tuple[bool, str]:
+        """Solve again through the conic itself, for its success flag and return status."""
+        self.conic.call({"h": h, "g": data.g, "a": data.a, "lba": data.lba, "uba": data.uba,
+                         "lbx": data.lbx, "ubx": data.ubx})
+        stats = self.conic.stats()
+        return bool(stats.get("success", False)), str(stats.get("return_status", ""))
+
+
 @dataclass(frozen=True)
 class QPData:
     """One instance of the filter's QP (what is passed to the solver and checked after it)."""
@@ -130,7 +210,7 @@ class VelocityFilter:
         check_braking_consistency(config, limits)
         self.footprint = footprint
         self._clock = clock
-        self._solver: casadi.Function | None = None
+        self._solver: BufferedQP | None = None
         self._setup(limits, config)
 
     @property
@@ -158,7 +238,7 @@ class VelocityFilter:
         self.config = config
         self._rows = config.bins + N_ACCEL_ROWS
         if self._solver is None:
-            self._solver = build_conic(config.solver, self._rows)
+            self._solver = BufferedQP(build_conic(config.solver, self._rows), self._rows)
         wv = 2.0 * config.weight_linear ** 2
         ww = 2.0 * config.weight_angular ** 2
         self._h_diag = np.array([wv, ww, SLACK_REGULARISATION, SLACK_REGULARISATION])
@@ -297,15 +377,13 @@ class VelocityFilter:
         return QPData(g, a, lba, uba, lbx, ubx, k)
 
     def _solve(self, data: QPData) -> tuple[FloatArray, bool, str]:
-        """Run the solver once; returns ``(x, success, status)``."""
+        """Run the solver once; returns ``(x, success, status)``.
+
+        The buffered call reports no status: success here means "an answer came back", and the
+        monitor's constraint check decides whether it is usable.
+        """
         assert self._solver is not None  # built in _setup
-        out = self._solver.call({
-            "h": self._h, "g": data.g, "a": data.a, "lba": data.lba, "uba": data.uba,
-            "lbx": data.lbx, "ubx": data.ubx,
-        })
-        stats = self._solver.stats()
-        x = np.asarray(out["x"], dtype=np.float64).reshape(-1)
-        return x, bool(stats.get("success", False)), str(stats.get("return_status", ""))
+        return self._solver.solve(self._h_diag, data), True, ""
 
     def _solve_checked(self, data: QPData) -> tuple[bool, FloatArray, float, str, str]:
         """Solve and run the monitor's constraint check.
@@ -329,6 +407,14 @@ class VelocityFilter:
             )
         violation = constraint_violation(x, data)
         if not violation <= self.config.constraint_tolerance:
+            # Rare (an infeasible QP, mostly): ask the conic itself why, for the audit trail.
+            assert self._solver is not None
+            try:
+                ok, status = self._solver.status(self._h, data)
+            except Exception as exc:  # the diagnosis must not turn a fallback into a crash
+                ok, status = True, f"status unavailable: {type(exc).__name__}"
+            if not ok:
+                return False, x, elapsed, "solver failed", f"status {status or 'none'}"
             return (False, x, elapsed, "QP answer violates its constraints",
                     f"violation {violation:.3g}")
         return True, x, elapsed, "", ""
