@@ -75,3 +75,5 @@
       max_angular_accel: 3.0
       # deceleration [m/s^2] allowed only to avoid a collision (assumed) (range 0.01..10; default assumed)
       emergency_decel: 1.5
+      # yaw deceleration [rad/s^2] allowed only to avoid a collision (assumed) (range 0.01..40; default assumed)
+      emergency_angular_decel: 6.0
