@@ -8,7 +8,9 @@ Every command the node publishes passes :meth:`VelocityFilter.apply`:
    ``dt`` (widened by the slacks up to the emergency decelerations, at a large linear cost so they
    are used only when nothing else avoids a collision) and one barrier row per bearing bin
    (:mod:`kachaka_lidar_control.safety.geometry`), padded to a fixed number of rows. The QP is
-   built ONCE with ``casadi.conic``; its matrices and bounds are call inputs.
+   built ONCE with ``casadi.conic``; its matrices and bounds are call inputs, passed through a
+   ``FunctionBuffer`` (:class:`BufferedQP`). When the box-clipped nominal already satisfies every
+   constraint it is the QP's unique optimum and the solver is skipped.
 3. The runtime monitor: the QP answer must be finite, satisfy its own bounds and rows (within
    ``constraint_tolerance``), and pass the exact roll-out check (the footprint rolled along the
    command's arc for latency + hold and then braked, against every near point, not just one per
