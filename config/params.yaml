@@ -77,3 +77,37 @@
       emergency_decel: 1.5
       # yaw deceleration [rad/s^2] allowed only to avoid a collision (assumed) (range 0.01..40; default assumed)
       emergency_angular_decel: 6.0
+      # distance [m] from the footprint the barrier keeps every obstacle point outside (range 0..0.5; default assumed)
+      margin: 0.04
+      # barrier rate [1/s]: the robot may approach a point at most at gamma*(h - margin) (range 0.01..20)
+      gamma: 1.4
+      # angular bins around base_link; one barrier row per bin (its closest point) (range 4..720; read-only)
+      bins: 72
+      # points farther than this from the footprint [m] are ignored by the filter (range 0.1..10)
+      radius_of_interest: 1.0
+      # QP weight [s/m] on changing the linear speed (larger: slow down less readily) (range 0.001..1000)
+      weight_linear: 1.0
+      # QP weight [s/rad] on changing the yaw rate (larger: steer less readily) (range 0.001..1000)
+      weight_angular: 1.0
+      # linear cost per unit of emergency deceleration slack in the QP; larger than any gain in the objective, so the emergency deceleration is used only when the comfort limits cannot avoid a collision (checked at start-up) (range 1..1e+06)
+      emergency_cost: 20.0
+      # casadi conic plugin of the QP (built once at start-up) (one of daqp|qpoases; read-only)
+      solver: "daqp"
+      # wall time [s] the QP may take; an overrun uses the closed-form fallback (range 1e-05..0.1)
+      solver_budget: 0.005
+      # scan-to-actuation delay [s]: scan age plus processing (assumed: one scan period) (range 0..1; default assumed)
+      latency: 0.1
+      # time [s] the base keeps executing a command when no new one arrives (kachaka.md) (range 0..2)
+      command_hold: 0.3
+      # clearance [m] the exact run-time check demands along the rolled-out trajectory (range 0..0.2; default assumed)
+      check_margin: 0.01
+      # largest displacement [m] of any footprint point between two checked poses (range 0.0001..0.05)
+      check_step: 0.01
+      # slack allowed when checking the QP answer against its own constraints (range 0..0.01)
+      constraint_tolerance: 1.0e-06
+      # output differing from the nominal by more than this [m/s, rad/s] is an intervention (range 0..0.1)
+      intervention_tolerance: 1.0e-06
+      # longest time [s] since the last output used for the acceleration limits (range 0.01..5)
+      max_dt: 0.5
+      # time [s] assumed since the last output when the caller's dt is not usable (range 0.001..1)
+      default_dt: 0.1

@@ -16,6 +16,7 @@ from typing import Any
 from kachaka_lidar_control.config import ParamSpec, Validated, param, specs
 from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
 from kachaka_lidar_control.planners import PlannerRegistry, default_registry
+from kachaka_lidar_control.safety.config import FilterConfig as VelocityFilterConfig
 from kachaka_lidar_control.safety.limits import Limits
 from kachaka_lidar_control.supervisor.config import SupervisorConfig
 
@@ -74,6 +75,7 @@ def controller_groups(registry: PlannerRegistry | None = None) -> list[ParamGrou
         ParamGroup("node", "", NodeConfig),
         ParamGroup("estimation", "estimation.", FilterConfig),
         ParamGroup("limits", "safety.", Limits),
+        ParamGroup("filter", "safety.", VelocityFilterConfig),
     ]
     registry = registry or default_registry()
     for name in registry.names():

@@ -55,5 +55,6 @@ def test_new_obstacle_changes_the_command_on_the_first_scan(
     d = sup.on_scan(sector_scan(obstacle, 3.0, 3.0, stamp=now), now)
     assert d.state == "STOP"  # front blocked, both sides clear (policy row 4)
     assert d.command != before
-    assert d.command.linear == 0.0
+    # the velocity filter brakes at its deceleration limit (harder if an obstacle requires it)
+    assert d.command.linear < before.linear
     assert d.nominal.linear == 0.0

@@ -77,11 +77,12 @@ def test_policy_table_row(
 ) -> None:
     assert probe.wait_for_controller(), node.output()
     t0 = time.monotonic()
-    probe.stream(make_scan(*sectors), seconds=0.6)
+    # the velocity filter ramps from rest at its acceleration limits (0.2 m/s in 0.4 s)
+    probe.stream(make_scan(*sectors), seconds=1.2)
     last = probe.last_command()
     assert last is not None
     assert last == pytest.approx(expected, abs=1e-9), node.output()
-    assert all(c[1:] == pytest.approx(expected) for c in probe.commands_since(t0 + 0.3))
+    assert all(c[1:] == pytest.approx(expected) for c in probe.commands_since(t0 + 0.8))
 
 
 def test_no_scan_yet_means_stop(probe: Probe, node: NodeProcess) -> None:
@@ -98,7 +99,7 @@ def test_all_invalid_scan_never_moves(probe: Probe, node: NodeProcess) -> None:
 
 def test_stale_scans_stop_within_timeout_plus_one_period(probe: Probe, node: NodeProcess) -> None:
     assert probe.wait_for_controller(), node.output()
-    probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=0.8)
+    probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=1.0)
     assert probe.last_command() == pytest.approx((0.2, 0.0))
     silence = time.monotonic()
     probe.spin(1.2)
@@ -115,19 +116,20 @@ def test_transitions_on_topic_in_log_and_file(
     probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=0.5)
     probe.stream(make_scan(NEAR, NEAR, CLEAR), seconds=0.5)
     assert probe.wait_for(lambda: len(probe.transitions) >= 2, 2.0)
-    records = decode(probe.transitions)
-    pairs = [(r["source"], r["target"], r["event"]) for r in records if r["kind"] == "transition"]
+    everything = decode(probe.transitions)
+    assert [r["seq"] for r in everything] == list(range(1, len(everything) + 1))
+    records = [r for r in everything if r["kind"] == "transition"]  # filter records interleave
+    pairs = [(r["source"], r["target"], r["event"]) for r in records]
     assert pairs[:2] == [("STOP", "FORWARD", "path_clear"),
                          ("FORWARD", "ROTATE_LEFT", "obstacle_right")]
-    assert [r["seq"] for r in records] == list(range(1, len(records) + 1))
     second = records[1]
     assert second["front"] == pytest.approx(NEAR)
     assert second["planner"] == "reactive"
     assert second["scan_age"] is not None
     log = node.output()
-    assert "TRANSITION seq=1 " in log
+    for r in records[:2]:
+        assert f"TRANSITION seq={r['seq']} " in log
     assert "STOP -> FORWARD event=path_clear" in log
-    assert "TRANSITION seq=2 " in log
     assert "FORWARD -> ROTATE_LEFT event=obstacle_right" in log
     lines = (tmp_path / "audit.jsonl").read_text().splitlines()
     assert [json.loads(x)["seq"] for x in lines[:2]] == [1, 2]
@@ -163,7 +165,7 @@ def test_signal_leaves_a_zero_twist_last(probe: Probe, tmp_path: Path, sig: int)
     proc = _start(tmp_path)
     try:
         assert probe.wait_for_controller(), proc.output()
-        probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=0.5)
+        probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=1.0)
         assert probe.last_command() == pytest.approx((0.2, 0.0))
         assert proc.proc is not None
         proc.proc.send_signal(sig)
@@ -181,7 +183,7 @@ def test_console_script_starts_the_node(probe: Probe, tmp_path: Path) -> None:
     proc = _start(tmp_path, script=True)
     try:
         assert probe.wait_for_controller(), proc.output()
-        probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=0.5)
+        probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=1.0)
         assert probe.last_command() == pytest.approx((0.2, 0.0))
     finally:
         proc.stop()
@@ -223,7 +225,7 @@ def test_out_of_range_startup_value_is_refused_with_reason(
     proc = _start(tmp_path, "-p", "threshold:=-3.0", "-p", "planner:=nonexistent")
     try:
         assert probe.wait_for_controller(), proc.output()
-        probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=0.5)
+        probe.stream(make_scan(CLEAR, CLEAR, CLEAR), seconds=1.0)
         assert probe.last_command() == pytest.approx((0.2, 0.0))
         log = proc.output()
         assert "parameter threshold refused at start-up" in log

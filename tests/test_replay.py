@@ -67,7 +67,9 @@ def test_intel_carmen_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     assert [r["index"] for r in records] == list(range(910))
     assert records[1]["time"] - records[0]["time"] == pytest.approx(0.1)
     for r in records:
-        assert (r["linear"], r["angular"]) == MOTION[r["state"]]
+        assert (r["nominal_linear"], r["nominal_angular"]) == MOTION[r["state"]]
+        assert 0.0 <= r["linear"] <= 0.3
+        assert abs(r["angular"]) <= 1.57
         assert r["rays"] == 180
     # The first scan's sectors are the policy's minima in the robot frame (laser_yaw = 0): an
     # independent computation over the file's own first record.
@@ -146,7 +148,8 @@ def test_params_file_and_planner(tmp_path: Path, capsys: pytest.CaptureFixture[s
     records = _jsonl(out)
     # At a 0.4 m threshold, 0.5 m in front is clear: it never turns, and cruises at 0.1 m/s.
     assert {r["state"] for r in records} == {"FORWARD"}
-    assert {r["linear"] for r in records} == {0.1}
+    assert {r["nominal_linear"] for r in records} == {0.1}
+    assert max(r["linear"] for r in records) == pytest.approx(0.1)  # after the filter's ramp
 
 
 @pytest.mark.parametrize("argv", [

@@ -8,6 +8,7 @@ import pytest
 
 from kachaka_lidar_control.data.paths import barn_dir
 from kachaka_lidar_control.planners import UnknownPlannerError
+from kachaka_lidar_control.safety import BoxFilter, Limits
 from kachaka_lidar_control.sim.episode import OUTCOMES, EpisodeConfig, run_barn, run_episode
 from kachaka_lidar_control.sim.lidar import LidarConfig
 from kachaka_lidar_control.sim.world import World, builtin_world
@@ -95,17 +96,22 @@ def test_collision_ends_the_run_when_asked() -> None:
     # sweeps the front-right corner (0.266 m from base_link) into the wall, which is 0.26 m away.
     wall = World("wall", np.zeros((0, 3)), np.array([[1.0, -2.0, 1.0, 2.0]]))
     start = Pose2D(0.74, 0.0, 0.0)
-    ended = run_episode(wall, start=start, episode=EpisodeConfig(duration=10.0))
+    box = BoxFilter(Limits())  # speed limits only: the plain reference node's behaviour
+    ended = run_episode(wall, start=start, episode=EpisodeConfig(duration=10.0),
+                        command_filter=box)
     assert ended.outcome == "collision"
     assert ended.summary.collisions == 1
     assert ended.sim_time < 2.0
     assert ended.collisions[0].angular > 0.0
     assert ended.summary.min_clearance < 0.01
-    going_on = run_episode(wall, start=start,
+    going_on = run_episode(wall, start=start, command_filter=BoxFilter(Limits()),
                            episode=EpisodeConfig(duration=10.0, end_on_collision=False))
     assert going_on.outcome == "completed"
     assert going_on.summary.collisions >= 1
     assert going_on.sim_time == pytest.approx(10.0)
+    # the default velocity filter refuses the corner sweep: no collision in the same situation
+    filtered = run_episode(wall, start=start, episode=EpisodeConfig(duration=10.0))
+    assert filtered.summary.collisions == 0
 
 
 def test_unknown_planner_is_refused() -> None:

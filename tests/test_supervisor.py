@@ -13,6 +13,7 @@ from statemachine.exceptions import TransitionNotAllowed
 from kachaka_lidar_control.estimation import Scan, SectorClass, SectorClasses
 from kachaka_lidar_control.estimation.config import FilterConfig
 from kachaka_lidar_control.planners import MotionBounds, PlannerEntry, default_registry
+from kachaka_lidar_control.safety import BoxFilter, Limits
 from kachaka_lidar_control.supervisor import (
     GENESIS_HASH,
     POLICY_TARGET,
@@ -27,6 +28,11 @@ from kachaka_lidar_control.supervisor import (
     record_hash,
 )
 from kachaka_lidar_control.types import Command
+
+# The decision tests use the box clamp: they check the supervisor's choices, not the velocity
+# filter's acceleration ramp (tests/test_safety_*.py cover the filter; the last test here shows
+# the default filter ramping to the same commands).
+BOX = BoxFilter(Limits())
 
 C, B, U = SectorClass.CLEAR, SectorClass.BLOCKED, SectorClass.UNKNOWN
 ALL_CLASSES = list(itertools.product([C, B, U], repeat=3))
@@ -98,7 +104,9 @@ def _scan(front: float, right: float, left: float, n: int = 400) -> Scan:
 
 def test_pipeline_follows_the_policy_and_stops_when_stale() -> None:
     records = []
-    sup = Supervisor(filtering=FilterConfig.reference(), audit=AuditTrail([records.append]))
+    sup = Supervisor(
+        filtering=FilterConfig.reference(), command_filter=BOX, audit=AuditTrail([records.append])
+    )
     assert sup.on_tick(0.0).command == Command(0.0, 0.0)
     assert sup.on_scan(_scan(3, 3, 3), 0.1).command == Command(0.2, 0.0)
     assert sup.on_scan(_scan(0.5, 0.5, 3), 0.2).command == Command(0.0, 0.5)
@@ -152,7 +160,7 @@ def test_front_without_valid_reading_never_forward() -> None:
     ids=["empty", "nan-angle", "zero-increment", "negative-increment", "inverted", "inf-max"],
 )
 def test_invalid_scan_feeds_neither_watchdog_nor_policy(scan: Scan) -> None:
-    sup = Supervisor(filtering=FilterConfig.reference())
+    sup = Supervisor(filtering=FilterConfig.reference(), command_filter=BOX)
     sup.on_scan(_scan(3, 3, 3), 0.0)
     decision = sup.on_scan(scan, 0.3)
     assert decision.command == Command(0.2, 0.0)  # the last valid scan still holds
@@ -204,7 +212,7 @@ def test_failing_planner_falls_back_to_reactive(mode: str) -> None:
     registry = default_registry(discover=False)
     registry.register(PlannerEntry("failing", None, lambda c, b: _Failing(mode)))
     records = []
-    sup = Supervisor(SupervisorConfig(planner="failing"), registry=registry,
+    sup = Supervisor(SupervisorConfig(planner="failing"), registry=registry, command_filter=BOX,
                      audit=AuditTrail([records.append]))
     decision = sup.on_scan(_scan(3, 3, 3), 0.0)
     assert decision.command == Command(0.2, 0.0)
@@ -221,3 +229,15 @@ def test_planner_budget_uses_the_injected_clock() -> None:
     assert sup.on_scan(_scan(3, 3, 3), 0.0).planner == "reactive"
     assert sup.counters["planner_fallbacks"] == 1  # 500 ms > 5 ms budget of reactive itself
     assert MotionBounds().max_linear_speed == 0.3
+
+
+def test_default_filter_ramps_to_the_policy_commands_and_stops_at_once_when_stale() -> None:
+    sup = Supervisor(filtering=FilterConfig.reference(), budget_clock=lambda: 0.0)
+    speeds = [sup.on_scan(_scan(3, 3, 3), 0.1 * k).command.linear for k in range(8)]
+    assert speeds[0] < 0.2  # the acceleration limit (0.5 m/s^2) ramps it up...
+    assert speeds == sorted(speeds)
+    assert speeds[-1] == pytest.approx(0.2)  # ...to the policy's forward speed
+    turns = [sup.on_scan(_scan(0.5, 0.5, 3), 0.8 + 0.1 * k).command for k in range(8)]
+    assert turns[-1].linear == pytest.approx(0.0)
+    assert turns[-1].angular == pytest.approx(0.5)
+    assert sup.on_tick(2.1).command == Command(0.0, 0.0)  # stale: exactly zero, no ramp

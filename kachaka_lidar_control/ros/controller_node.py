@@ -50,6 +50,7 @@ from kachaka_lidar_control.planners import UnknownPlannerError, default_registry
 from kachaka_lidar_control.ros.conversions import pose_from_msg, scan_from_msg, twist_from_command
 from kachaka_lidar_control.ros.isolation import ensure_isolated_env
 from kachaka_lidar_control.ros.params import ConfigBinder, logger_bridge
+from kachaka_lidar_control.safety.config import check_braking_consistency
 from kachaka_lidar_control.supervisor import AuditRecord, AuditTrail, Supervisor
 from kachaka_lidar_control.types import STOP_COMMAND, Command, Pose2D
 
@@ -81,6 +82,11 @@ class ControllerNode(Node):
             self.get_logger().error(f"parameter planner refused at start-up: {reason}")
             self.set_parameters([Parameter("planner", value="reactive")])
             cfg["supervisor"] = dataclasses.replace(cfg["supervisor"], planner="reactive")
+        try:
+            check_braking_consistency(cfg["filter"], cfg["limits"])
+        except ConfigError as exc:
+            self.binder.reset_group("filter", str(exc))
+            self.binder.reset_group("limits", str(exc))
         node_cfg: NodeConfig = cfg["node"]
         self._audit_file: IO[str] | None = None
         trail = AuditTrail([self._log_record])
@@ -89,6 +95,7 @@ class ControllerNode(Node):
             geometry=cfg["geometry"],
             filtering=cfg["estimation"],
             limits=cfg["limits"],
+            filter_config=cfg["filter"],
             registry=self.registry,
             planner_overrides=self._planner_overrides(),
             audit=trail,
@@ -130,6 +137,10 @@ class ControllerNode(Node):
     def _check_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         try:
             proposed = self.binder.propose(parameters)
+            check_braking_consistency(
+                proposed.get("filter", self.binder.configs["filter"]),
+                proposed.get("limits", self.binder.configs["limits"]),
+            )
             sup = proposed.get("supervisor")
             if sup is not None and sup.planner not in self.registry.names():
                 raise UnknownPlannerError(sup.planner, self.registry.names())
@@ -151,7 +162,7 @@ class ControllerNode(Node):
         old_planner = self.supervisor.planner_name
         self.supervisor.reconfigure(
             cfg["supervisor"], geometry=cfg["geometry"], filtering=cfg["estimation"],
-            limits=cfg["limits"],
+            limits=cfg["limits"], filter_config=cfg["filter"],
             planner_overrides=self._planner_overrides(),
         )
         if cfg["supervisor"].planner != old_planner:

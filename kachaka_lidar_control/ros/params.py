@@ -113,6 +113,16 @@ class ConfigBinder:
             value = spec.default
         return value
 
+    def reset_group(self, key: str, reason: str) -> None:
+        """Put a whole group back to its defaults (parameters and config), logging why."""
+        group = self.groups[key]
+        self._refuse(group.prefix + "*" if group.prefix else key, reason)
+        default = group.config_type()
+        self.node.set_parameters(
+            [Parameter(group.prefix + s.name, value=s.default) for s in specs(group.config_type)]
+        )
+        self.configs[key] = default
+
     def propose(self, parameters: Iterable[Parameter]) -> dict[str, Any]:
         """Validate a set of changes; return the new configs of the groups they touch.
 

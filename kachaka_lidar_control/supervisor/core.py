@@ -36,6 +36,8 @@ from kachaka_lidar_control.planners import (
     default_registry,
 )
 from kachaka_lidar_control.safety.base import BoxFilter, CommandFilter, FilterResult, clamp_to_box
+from kachaka_lidar_control.safety.config import FilterConfig as VelocityFilterConfig
+from kachaka_lidar_control.safety.filter import VelocityFilter
 from kachaka_lidar_control.safety.limits import Limits
 from kachaka_lidar_control.supervisor.audit import AuditListener, AuditTrail
 from kachaka_lidar_control.supervisor.config import SupervisorConfig
@@ -114,6 +116,7 @@ class Supervisor:
         registry: PlannerRegistry | None = None,
         planner_overrides: Mapping[str, Mapping[str, Any]] | None = None,
         command_filter: CommandFilter | None = None,
+        filter_config: VelocityFilterConfig | None = None,
         budget_clock: Callable[[], float] = time.perf_counter,
         audit: AuditTrail | None = None,
     ) -> None:
@@ -124,7 +127,9 @@ class Supervisor:
         self.estimator = estimator or Estimator(self.geometry, filtering=self.filtering)
         self.registry = registry or default_registry()
         self.planner_overrides = dict(planner_overrides or {})
-        self.command_filter: CommandFilter = command_filter or BoxFilter(self.limits)
+        self.command_filter: CommandFilter = command_filter or VelocityFilter(
+            self.limits, filter_config or VelocityFilterConfig(), clock=budget_clock
+        )
         self.budget_clock = budget_clock
         self.audit = audit or AuditTrail()
         self.machine = SupervisorMachine(AuditListener(self.audit))
@@ -184,9 +189,15 @@ class Supervisor:
         geometry: GeometryConfig | None = None,
         filtering: FilterConfig | None = None,
         limits: Limits | None = None,
+        filter_config: VelocityFilterConfig | None = None,
         planner_overrides: Mapping[str, Mapping[str, Any]] | None = None,
     ) -> None:
-        """Apply validated new settings; the planner is rebuilt with them."""
+        """Apply validated new settings; the planner is rebuilt with them.
+
+        Raises:
+            ConfigError: when new limits and filter settings are not braking-consistent (the
+                filter keeps its previous settings then).
+        """
         if config is not None:
             self.config = config
             self.watchdog.timeout = config.scan_timeout
@@ -195,10 +206,12 @@ class Supervisor:
             self.filtering = filtering or self.filtering
             self.estimator = Estimator(self.geometry, filtering=self.filtering)
             self._perception = None
+        if isinstance(self.command_filter, VelocityFilter) and (limits or filter_config):
+            self.command_filter.reconfigure(limits=limits, config=filter_config)
+        elif isinstance(self.command_filter, BoxFilter) and limits is not None:
+            self.command_filter = BoxFilter(limits)
         if limits is not None:
             self.limits = limits
-            if isinstance(self.command_filter, BoxFilter):
-                self.command_filter = BoxFilter(limits)
         if planner_overrides is not None:
             self.planner_overrides = dict(planner_overrides)
         self._fallback = self._build("reactive")
