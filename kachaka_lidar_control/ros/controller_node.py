@@ -262,7 +262,7 @@ class ControllerNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; publish a zero Twist before exiting."""
-    ensure_isolated_env()
+    _, claim = ensure_isolated_env()
     args = list(sys.argv if argv is None else argv)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
@@ -274,6 +274,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, _handle)
     signal.signal(signal.SIGTERM, _handle)
     node = ControllerNode()
+    if claim is not None:
+        node.get_logger().warning(
+            f"ROS_DOMAIN_ID was not set: using domain {claim.domain} with LOCALHOST discovery, "
+            "isolated as on a shared machine. On the robot, export ROS_DOMAIN_ID (the bridge's "
+            "domain, 0 by default) before starting, or this node will not see the bridge"
+        )
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
