@@ -15,9 +15,14 @@ from kachaka_lidar_control.planners.base import (
     PlannerRegistry,
     UnknownPlannerError,
 )
+from kachaka_lidar_control.planners.dwa import DWA, DWAConfig, DWAPlanner
+from kachaka_lidar_control.planners.gap import GAP, GapConfig, GapPlanner
+from kachaka_lidar_control.planners.guard import GuardConfig, GuardedPlan, PlannerGuard
 from kachaka_lidar_control.planners.reactive import REACTIVE, ReactivePlanner
+from kachaka_lidar_control.planners.straight import STRAIGHT, StraightConfig, StraightPlanner
+from kachaka_lidar_control.planners.vfh import VFH, VFHConfig, VFHPlanner
 
-BUILTIN_PLANNERS: tuple[PlannerEntry, ...] = (REACTIVE,)
+BUILTIN_PLANNERS: tuple[PlannerEntry, ...] = (REACTIVE, VFH, GAP, DWA, STRAIGHT)
 
 
 def default_registry(*, discover: bool = True) -> PlannerRegistry:
@@ -32,14 +37,29 @@ def default_registry(*, discover: bool = True) -> PlannerRegistry:
 
 __all__ = [
     "BUILTIN_PLANNERS",
+    "DWA",
     "ENTRY_POINT_GROUP",
+    "GAP",
     "REACTIVE",
+    "STRAIGHT",
+    "VFH",
+    "DWAConfig",
+    "DWAPlanner",
+    "GapConfig",
+    "GapPlanner",
+    "GuardConfig",
+    "GuardedPlan",
     "MotionBounds",
     "Observation",
     "Planner",
     "PlannerEntry",
+    "PlannerGuard",
     "PlannerRegistry",
     "ReactivePlanner",
+    "StraightConfig",
+    "StraightPlanner",
     "UnknownPlannerError",
+    "VFHConfig",
+    "VFHPlanner",
     "default_registry",
 ]

@@ -1,0 +1,152 @@
+"""Vectorised geometry shared by the planners: polar views of obstacle points, corridor clearance,
+footprint distance, open-space targets and the direction-to-command law.
+
+All inputs are robot-frame (REP 103: x forward, y left, bearings counter-clockwise from x) in SI
+units. Nothing here loops over points or rays in Python: every function works on whole arrays.
+
+Invariants:
+- bearings are wrapped into ``[-pi, pi)``;
+- a clearance is never negative and never above the ``max_range`` it was computed with;
+- ``direction_command`` returns a finite command inside the speed box of its ``MotionBounds``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from kachaka_lidar_control.planners.base import MotionBounds, Observation
+from kachaka_lidar_control.types import Command, Footprint
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def wrap(angles: FloatArray | float) -> FloatArray:
+    """Wrap angles [rad] into ``[-pi, pi)``."""
+    return np.asarray(np.remainder(np.asarray(angles) + math.pi, 2.0 * math.pi) - math.pi)
+
+
+def finite_points(points: FloatArray) -> FloatArray:
+    """The rows of an ``(N, 2)`` array that are finite (a defensive copy as float64)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    return p[np.isfinite(p).all(axis=1)]
+
+
+def polar(points: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Ranges [m] and bearings [rad] of robot-frame points."""
+    return np.hypot(points[:, 0], points[:, 1]), np.arctan2(points[:, 1], points[:, 0])
+
+
+def bin_centres(bins: int) -> FloatArray:
+    """Centres [rad] of ``bins`` equal angular bins covering ``[-pi, pi)``, bin 0 at ``-pi``."""
+    width = 2.0 * math.pi / bins
+    return -math.pi + width * (np.arange(bins, dtype=np.float64) + 0.5)
+
+
+def nearest_per_bin(points: FloatArray, bins: int, max_range: float) -> FloatArray:
+    """Keep, in each of ``bins`` bearing bins, the closest point within ``max_range`` [m].
+
+    This bounds the cost of the pairwise computations that follow (at most ``bins`` points) while
+    keeping every bin's closest obstacle, which is the one that matters for clearance.
+    """
+    r, b = polar(points)
+    keep = r <= max_range
+    p, r, b = points[keep], r[keep], b[keep]
+    if p.shape[0] == 0:
+        return p
+    idx = np.minimum(((b + math.pi) / (2.0 * math.pi) * bins).astype(np.int64), bins - 1)
+    order = np.lexsort((r, idx))
+    _, first = np.unique(idx[order], return_index=True)
+    return p[order[first]]
+
+
+def corridor_clearance(
+    points: FloatArray, directions: FloatArray, half_width: float, max_range: float
+) -> FloatArray:
+    """Free distance [m] along each direction for a straight corridor of ``half_width`` [m].
+
+    A point at lateral offset ``e < half_width`` from the corridor's axis and ahead of the origin
+    stops the corridor where a disc of radius ``half_width`` sliding along the axis from the origin
+    first touches it: ``along - sqrt(half_width**2 - e**2)`` (0 when the disc already touches it).
+    Points behind the origin do not block (moving along the direction moves away from them). The
+    result is clipped into ``[0, max_range]``.
+
+    Args:
+        points: ``(N, 2)`` robot-frame points [m].
+        directions: ``(K,)`` corridor directions [rad].
+        half_width: corridor half-width [m] (robot half-width plus margin).
+        max_range: clearance reported when nothing blocks [m].
+
+    Returns:
+        ``(K,)`` clearances [m].
+    """
+    if points.shape[0] == 0:
+        return np.full(directions.shape, float(max_range))
+    c, s = np.cos(directions)[:, None], np.sin(directions)[:, None]
+    along = c * points[None, :, 0] + s * points[None, :, 1]
+    lateral = -s * points[None, :, 0] + c * points[None, :, 1]
+    inside = np.abs(lateral) < half_width
+    reach = along - np.sqrt(np.maximum(half_width**2 - lateral**2, 0.0))
+    hit = np.where(inside & (along > 0.0), np.maximum(reach, 0.0), np.inf)
+    return np.asarray(np.clip(hit.min(axis=1), 0.0, max_range))
+
+
+def footprint_distance(x: FloatArray, y: FloatArray, footprint: Footprint) -> FloatArray:
+    """Distance [m] from body-frame points to the footprint rectangle (0 inside it)."""
+    dx = np.maximum(np.maximum(footprint.x_back - x, x - footprint.x_front), 0.0)
+    dy = np.maximum(np.abs(y) - footprint.half_width, 0.0)
+    return np.asarray(np.hypot(dx, dy))
+
+
+def angular_gap(a: FloatArray | float, b: FloatArray | float) -> FloatArray:
+    """Absolute angular difference [rad] in ``[0, pi]``."""
+    return np.abs(wrap(np.asarray(a) - np.asarray(b)))
+
+
+def goal_bearing(observation: Observation) -> float | None:
+    """Bearing [rad] of the goal in the robot frame, or None when exploring (or goal non-finite)."""
+    if observation.goal is None:
+        return None
+    gx, gy = observation.goal
+    if not (math.isfinite(gx) and math.isfinite(gy)):
+        return None
+    return math.atan2(gy, gx)
+
+
+def open_space_direction(
+    directions: FloatArray, clearance: FloatArray, cap: float, turn_penalty: float
+) -> float:
+    """The exploring target: the direction with the most (capped) room, preferring straight on.
+
+    Score ``min(clearance, cap) / cap - turn_penalty * |direction| / pi``; ties go to the
+    straighter direction.
+    """
+    score = np.minimum(clearance, cap) / cap - turn_penalty * np.abs(directions) / math.pi
+    best = np.flatnonzero(score >= score.max() - 1e-9)
+    return float(directions[best[np.argmin(np.abs(directions[best]))]])
+
+
+def direction_command(
+    direction: float,
+    clearance: float,
+    bounds: MotionBounds,
+    *,
+    speed: float,
+    heading_gain: float,
+    stop_distance: float,
+    slow_distance: float,
+) -> Command:
+    """Turn toward ``direction`` [rad] and drive at a speed the room ahead allows.
+
+    Yaw rate ``heading_gain * direction``; forward speed ``speed * cos(direction)`` (zero beyond
+    90 degrees, so the robot turns in place first) scaled linearly from 0 at ``stop_distance`` to 1
+    at ``slow_distance`` of ``clearance`` [m]. Both are clipped to the bounds.
+    """
+    w_max = bounds.max_angular_speed
+    w = float(np.clip(heading_gain * direction, -w_max, w_max))
+    room = (clearance - stop_distance) / max(slow_distance - stop_distance, 1e-6)
+    v = min(speed, bounds.max_linear_speed) * max(math.cos(direction), 0.0)
+    v *= float(np.clip(room, 0.0, 1.0))
+    return Command(max(v, 0.0), w)
