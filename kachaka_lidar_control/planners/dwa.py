@@ -56,9 +56,9 @@ class DWAConfig(Validated):
     angular_samples: int = param(15, "samples of w across the dynamic window", minimum=3,
                                  maximum=101)
     window_time: float = param(
-        0.3, "time [s] the acceleration limits are applied over to size the window (at least "
-        "one control period; longer widens the window, the filter still limits each step)",
-        unit="s", minimum=0.05, maximum=2.0,
+        0.1, "time [s] the acceleration limits are applied over to size the window; the "
+        "control period (0.1 s) is the paper's window, never go below it", unit="s",
+        minimum=0.05, maximum=2.0,
     )
     horizon: float = param(1.5, "rollout duration [s]", unit="s", minimum=0.2, maximum=5.0)
     time_step: float = param(0.1, "rollout step [s]", unit="s", minimum=0.02, maximum=0.5)
