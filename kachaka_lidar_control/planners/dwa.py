@@ -48,8 +48,13 @@ class DWAConfig(Validated):
         unit="s", minimum=0.001, maximum=0.1,
     )
     guard_distance: float = param(
-        0.3, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
-        unit="m", minimum=0.15, maximum=3.0,
+        0.2, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
+        unit="m", minimum=0.1, maximum=3.0,
+    )
+    guard_buffer: float = param(
+        0.05, "room [m] kept before the guard: the planner slows so that it can stop (after one "
+        "control period of latency) this far before the front sector reaches guard_distance",
+        unit="m", minimum=0.0, maximum=1.0,
     )
     linear_samples: int = param(7, "samples of v across the dynamic window", minimum=2,
                                 maximum=50)
@@ -241,7 +246,10 @@ class DWAPlanner:
             return Command(0.0, turn)
         v, w, clearance = v[ok], w[ok], clearance[ok]
         best = int(np.argmax(self.score(v, w, clearance, goal)))
-        return Command(float(v[best]), float(w[best]))
+        cap = geo.guard_speed_cap(observation.sectors.front, self.guard_distance,
+                                  cfg.guard_buffer, self.bounds.max_linear_accel,
+                                  self.bounds.period)
+        return geo.cap_speed(Command(float(v[best]), float(w[best])), cap)
 
 
 def _make(config: DWAConfig, bounds: MotionBounds) -> DWAPlanner:

@@ -43,8 +43,13 @@ class GapConfig(Validated):
         unit="s", minimum=0.001, maximum=0.1,
     )
     guard_distance: float = param(
-        0.3, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
-        unit="m", minimum=0.15, maximum=3.0,
+        0.2, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
+        unit="m", minimum=0.1, maximum=3.0,
+    )
+    guard_buffer: float = param(
+        0.05, "room [m] kept before the guard: the planner slows so that it can stop (after one "
+        "control period of latency) this far before the front sector reaches guard_distance",
+        unit="m", minimum=0.0, maximum=1.0,
     )
     bins: int = param(180, "number of candidate directions over 360 degrees", minimum=16,
                       maximum=1440)
@@ -220,10 +225,14 @@ class GapPlanner:
         points = geo.finite_points(observation.points)
         aim, room = self.choose(observation, points)
         self._previous, self._previous_stamp = aim, observation.stamp
-        return geo.direction_command(
+        command = geo.direction_command(
             aim, room, self.bounds, speed=cfg.speed, heading_gain=cfg.heading_gain,
             stop_distance=cfg.stop_distance, slow_distance=cfg.slow_distance,
         )
+        cap = geo.guard_speed_cap(observation.sectors.front, self.guard_distance,
+                                  cfg.guard_buffer, self.bounds.max_linear_accel,
+                                  self.bounds.period)
+        return geo.cap_speed(command, cap)
 
 
 def _make(config: GapConfig, bounds: MotionBounds) -> GapPlanner:

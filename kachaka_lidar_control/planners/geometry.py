@@ -150,3 +150,28 @@ def direction_command(
     v = min(speed, bounds.max_linear_speed) * max(math.cos(direction), 0.0)
     v *= float(np.clip(room, 0.0, 1.0))
     return Command(max(v, 0.0), w)
+
+
+def guard_speed_cap(
+    front: float, guard: float | None, buffer: float, accel: float, latency: float
+) -> float:
+    """Highest forward speed [m/s] that can still stop before the supervisor's guard trips.
+
+    The supervisor leaves FORWARD when the front sector distance ``front`` [m] drops to ``guard``
+    [m]; a planner that respects ``v * latency + v**2 / (2 accel) <= front - guard - buffer``
+    never drives itself into that stop. Returns +inf when there is no guard.
+    """
+    if guard is None or not math.isfinite(front):
+        return math.inf
+    room = front - guard - buffer
+    if room <= 0.0:
+        return 0.0
+    a = max(accel, 1e-6)
+    return math.sqrt(2.0 * a * room + (a * latency) ** 2) - a * latency
+
+
+def cap_speed(command: Command, cap: float) -> Command:
+    """``command`` with its forward speed limited to ``cap`` [m/s] (yaw rate unchanged)."""
+    if command.linear <= cap:
+        return command
+    return Command(max(cap, 0.0), command.angular)

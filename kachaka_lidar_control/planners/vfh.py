@@ -44,8 +44,13 @@ class VFHConfig(Validated):
         unit="s", minimum=0.001, maximum=0.1,
     )
     guard_distance: float = param(
-        0.3, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
-        unit="m", minimum=0.15, maximum=3.0,
+        0.2, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
+        unit="m", minimum=0.1, maximum=3.0,
+    )
+    guard_buffer: float = param(
+        0.05, "room [m] kept before the guard: the planner slows so that it can stop (after one "
+        "control period of latency) this far before the front sector reaches guard_distance",
+        unit="m", minimum=0.0, maximum=1.0,
     )
     bins: int = param(72, "number of polar histogram sectors over 360 degrees", minimum=16,
                       maximum=720)
@@ -258,10 +263,14 @@ class VFHPlanner:
             points, np.asarray([direction]), self.enlargement, cfg.slow_distance
         )
         room = float(ahead[0]) if found else 0.0
-        return geo.direction_command(
+        command = geo.direction_command(
             direction, room, self.bounds, speed=cfg.speed, heading_gain=cfg.heading_gain,
             stop_distance=cfg.stop_distance, slow_distance=cfg.slow_distance,
         )
+        cap = geo.guard_speed_cap(observation.sectors.front, self.guard_distance,
+                                  cfg.guard_buffer, self.bounds.max_linear_accel,
+                                  self.bounds.period)
+        return geo.cap_speed(command, cap)
 
 
 def _make(config: VFHConfig, bounds: MotionBounds) -> VFHPlanner:
