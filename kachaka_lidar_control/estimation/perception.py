@@ -22,6 +22,7 @@ safety filter and the planners) always follow REP 117 with the self-filter.
 from __future__ import annotations
 
 import logging
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -31,17 +32,19 @@ import numpy.typing as npt
 from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
 from kachaka_lidar_control.estimation.filtering import SectorFilter
 from kachaka_lidar_control.estimation.readings import (
+    GeometryKey,
     RayGeometry,
     Readings,
+    both_readings,
     geometry_key,
-    reference_readings,
-    rep117_readings,
 )
 from kachaka_lidar_control.estimation.scan import Scan, validate_scan
 from kachaka_lidar_control.estimation.sectors import SectorDistances
 from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, Footprint
 
 _LOG = logging.getLogger(__name__)
+
+GEOMETRY_CACHE_SIZE = 16
 
 
 class SectorClass(str, Enum):
@@ -160,7 +163,9 @@ class _Processor:
         self.geometry = geometry
         self.filtering = filtering
         self.footprint = footprint
-        self._rays: RayGeometry | None = None
+        # The Kachaka's ray count changes from scan to scan, among a few values: keep the
+        # geometries of the last few, least recently used dropped first.
+        self._rays: OrderedDict[GeometryKey, RayGeometry] = OrderedDict()
 
     def rays(self, scan: Scan) -> RayGeometry:
         g = self.geometry
@@ -168,16 +173,19 @@ class _Processor:
             scan.ranges.size, scan.angle_min, scan.angle_increment, g.laser_yaw,
             g.front_half_angle, g.laser_x,
         )
-        if self._rays is None or self._rays.key != key:
-            self._rays = RayGeometry.build(key)
-        return self._rays
+        rays = self._rays.get(key)
+        if rays is None:
+            rays = self._rays[key] = RayGeometry.build(key)
+            if len(self._rays) > GEOMETRY_CACHE_SIZE:
+                self._rays.popitem(last=False)
+        else:
+            self._rays.move_to_end(key)
+        return rays
 
     def read(self, scan: Scan) -> tuple[Readings, Readings, npt.NDArray[np.float64], int, int]:
         """Reference readings, active readings, points, self-filtered and too-close counts."""
-        rays = self.rays(scan)
-        ref = reference_readings(scan.ranges, scan.range_min, scan.range_max, rays)
-        rep = rep117_readings(
-            scan.ranges, scan.range_min, scan.range_max, rays, self.footprint,
+        ref, rep = both_readings(
+            scan.ranges, scan.range_min, scan.range_max, self.rays(scan), self.footprint,
             self.filtering.self_filter_margin,
         )
         active = rep.readings if self.filtering.enabled else ref
@@ -282,8 +290,18 @@ class Estimator:
         if validate_scan(scan) is not None:
             _LOG.warning("Estimator.update got an invalid scan: treating it as blind")
             return blind_perception(scan, threshold)
+        return self._decide(scan, threshold, *self._read(scan))
+
+    def _read(self, scan: Scan) -> tuple[Readings, Readings, npt.NDArray[np.float64], int, int]:
+        """The per-ray stage: reference and active readings, points, self-filtered, too close."""
+        return self._processor.read(scan)
+
+    def _decide(
+        self, scan: Scan, threshold: float, ref: Readings, active: Readings,
+        points: npt.NDArray[np.float64], n_self: int, n_close: int,
+    ) -> Perception:
+        """The per-scan stage: Kalman filter, hysteresis and classification."""
         cfg = self.filtering
-        ref, active, points, n_self, n_close = self._processor.read(scan)
         counts = SectorCounts(*active.counts)
         measured = _distances(active.minima)
         usable = np.array(active.counts) >= self.geometry.min_valid_rays
