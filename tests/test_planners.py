@@ -254,9 +254,7 @@ def test_dwa_window_stays_within_the_acceleration_limits() -> None:
 
 
 def test_dwa_rollout_is_an_exact_arc() -> None:
-    from kachaka_lidar_control.planners.dwa import rollout
-
-    x, y, yaw = rollout(np.array([0.2, 0.2]), np.array([0.0, 1.0]), np.array([math.pi]))
+    x, y, yaw = geo.rollout(np.array([0.2, 0.2]), np.array([0.0, 1.0]), np.array([math.pi]))
     assert (x[0, 0], y[0, 0]) == (pytest.approx(0.2 * math.pi), pytest.approx(0.0))
     assert (x[1, 0], y[1, 0], yaw[1, 0]) == (pytest.approx(0.0, abs=1e-12), pytest.approx(0.4),
                                              pytest.approx(math.pi))

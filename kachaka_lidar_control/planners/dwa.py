@@ -103,20 +103,6 @@ class DWAConfig(Validated):
     )
 
 
-def rollout(
-    v: FloatArray, w: FloatArray, times: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Exact unicycle poses ``(x, y, yaw)`` [m, m, rad], shape ``(S, M)``, from the origin.
-
-    Uses ``sin(a)/a`` and ``(1 - cos a)/a`` through ``numpy.sinc`` so ``w = 0`` needs no branch.
-    """
-    a = w[:, None] * times[None, :]
-    s = v[:, None] * times[None, :]
-    x = s * np.sinc(a / math.pi)
-    y = s * np.sin(0.5 * a) * np.sinc(a / (2.0 * math.pi))
-    return x, y, a
-
-
 @dataclass
 class DWAPlanner:
     """The dynamic window approach; stateless apart from its config."""
@@ -149,35 +135,17 @@ class DWAPlanner:
         return vv.ravel(), ww.ravel()
 
     def clearances(self, v: FloatArray, w: FloatArray, points: FloatArray) -> FloatArray:
-        """Body-to-obstacle distance [m] along each sample's arc, shape ``(S, M + 1)``.
-
-        Column 0 is the current pose; a world with no points gives +inf everywhere.
-        """
+        """Body-to-obstacle distance [m] along each sample's arc, shape ``(S, M + 1)``."""
         cfg = self.config
-        steps = max(1, round(cfg.horizon / cfg.time_step))
-        times = cfg.time_step * np.arange(0, steps + 1, dtype=np.float64)
-        if points.shape[0] == 0:
-            return np.full((v.size, steps + 1), np.inf)
-        x, y, yaw = rollout(v, w, times)
-        dx = points[None, None, :, 0] - x[..., None]
-        dy = points[None, None, :, 1] - y[..., None]
-        c, s = np.cos(yaw)[..., None], np.sin(yaw)[..., None]
-        bx, by = c * dx + s * dy, -s * dx + c * dy
-        return np.asarray(geo.footprint_distance(bx, by, self.bounds.footprint).min(axis=2))
+        return geo.arc_clearances(v, w, points, self.bounds.footprint, cfg.horizon, cfg.time_step)
 
     def admissible(self, v: FloatArray, w: FloatArray, clearance: FloatArray) -> np.ndarray:
         """Samples that can brake before their first collision step (escaping is allowed)."""
-        cfg, b = self.config, self.bounds
-        worse = (clearance[:, 1:] < cfg.safety_margin) & (clearance[:, 1:] < clearance[:, :1])
-        hit = worse.any(axis=1)
-        first = np.where(hit, np.argmax(worse, axis=1), 0)
-        t_c = np.where(hit, first * cfg.time_step, np.inf)  # the last safe step's time
-        with np.errstate(invalid="ignore"):
-            ok_v = v**2 <= 2.0 * b.max_linear_accel * v * t_c
-            ok_w = w**2 <= 2.0 * b.max_angular_accel * np.abs(w) * t_c
-        ok_v |= v == 0.0
-        ok_w |= w == 0.0
-        return np.asarray(ok_v & ok_w)
+        b = self.bounds
+        return geo.admissible(
+            v, w, clearance, margin=self.config.safety_margin, step=self.config.time_step,
+            linear_accel=b.max_linear_accel, angular_accel=b.max_angular_accel,
+        )
 
     def target(self, observation: Observation, points: FloatArray) -> tuple[float, float]:
         """The point [m] the heading term aims at (a local carrot).
@@ -215,7 +183,7 @@ class DWAPlanner:
         """The normalised objective of every sample (higher is better)."""
         cfg = self.config
         times = cfg.time_step * np.arange(0, clearance.shape[1], dtype=np.float64)
-        x, y, yaw = rollout(v, w, times[-1:])
+        x, y, yaw = geo.rollout(v, w, times[-1:])
         to_goal = np.arctan2(goal[1] - y[:, 0], goal[0] - x[:, 0])
         heading = 1.0 - geo.angular_gap(to_goal, yaw[:, 0]) / math.pi
         room = np.minimum(clearance.min(axis=1), cfg.clearance_cap)

@@ -95,6 +95,15 @@ class GapConfig(Validated):
         0.9, "free distance ahead [m] from which the full speed is used", unit="m",
         minimum=0.05, maximum=5.0,
     )
+    check_margin: float = param(
+        0.06, "body-to-point distance [m] the command check treats as a collision (keep it above "
+        "the safety filter's margin so the filter is not the one refusing)", unit="m",
+        minimum=0.0, maximum=0.5,
+    )
+    check_horizon: float = param(
+        1.0, "duration [s] over which the chosen command's arc is checked (0 disables the check)",
+        unit="s", minimum=0.0, maximum=5.0,
+    )
     goal_tolerance: float = param(
         0.15, "distance to the goal [m] at which the planner stops", unit="m", minimum=0.0,
         maximum=5.0,
@@ -232,6 +241,10 @@ class GapPlanner:
         cap = geo.guard_speed_cap(observation.sectors.front, self.guard_distance,
                                   cfg.guard_buffer, self.bounds.max_linear_accel,
                                   self.bounds.period)
+        command = geo.cap_speed(command, cap)
+        if cfg.check_horizon > 0.0:
+            command = geo.safe_command(command, points, self.bounds, margin=cfg.check_margin,
+                                       horizon=cfg.check_horizon)
         return geo.cap_speed(command, cap)
 
 

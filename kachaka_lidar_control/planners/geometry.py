@@ -175,3 +175,94 @@ def cap_speed(command: Command, cap: float) -> Command:
     if command.linear <= cap:
         return command
     return Command(max(cap, 0.0), command.angular)
+
+
+def rollout(
+    v: FloatArray, w: FloatArray, times: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Exact unicycle poses ``(x, y, yaw)`` [m, m, rad], shape ``(S, M)``, from the origin.
+
+    Uses ``sin(a)/a`` and ``(1 - cos a)/a`` through ``numpy.sinc`` so ``w = 0`` needs no branch.
+    """
+    a = w[:, None] * times[None, :]
+    s = v[:, None] * times[None, :]
+    x = s * np.sinc(a / math.pi)
+    y = s * np.sin(0.5 * a) * np.sinc(a / (2.0 * math.pi))
+    return x, y, a
+
+
+def arc_clearances(
+    v: FloatArray, w: FloatArray, points: FloatArray, footprint: Footprint,
+    horizon: float, step: float,
+) -> FloatArray:
+    """Body-to-point distance [m] along each held command's arc, shape ``(S, M + 1)``.
+
+    Column 0 is the current pose (time 0), column ``j`` time ``j * step``; no points gives +inf.
+    """
+    steps = max(1, round(horizon / step))
+    times = step * np.arange(0, steps + 1, dtype=np.float64)
+    if points.shape[0] == 0:
+        return np.full((v.size, steps + 1), np.inf)
+    x, y, yaw = rollout(v, w, times)
+    dx = points[None, None, :, 0] - x[..., None]
+    dy = points[None, None, :, 1] - y[..., None]
+    c, s = np.cos(yaw)[..., None], np.sin(yaw)[..., None]
+    return np.asarray(footprint_distance(c * dx + s * dy, -s * dx + c * dy, footprint).min(axis=2))
+
+
+def admissible(
+    v: FloatArray, w: FloatArray, clearance: FloatArray, *, margin: float, step: float,
+    linear_accel: float, angular_accel: float,
+) -> npt.NDArray[np.bool_]:
+    """Commands that can brake before their arc's first collision step (DWA's admissibility).
+
+    A step collides when the body is within ``margin`` [m] of a point *and* closer than it is now,
+    so moving away from a point already too close stays allowed. With ``t_c`` the time of the
+    last step before the first collision, a command is admissible when ``v**2 <= 2 a v t_c`` and
+    ``w**2 <= 2 alpha |w| t_c`` (it can stop within the distance and angle travelled by then).
+    """
+    worse = (clearance[:, 1:] < margin) & (clearance[:, 1:] < clearance[:, :1])
+    hit = worse.any(axis=1)
+    first = np.where(hit, np.argmax(worse, axis=1), 0)
+    t_c = np.where(hit, first * step, np.inf)
+    with np.errstate(invalid="ignore"):
+        ok_v = (v == 0.0) | (v**2 <= 2.0 * linear_accel * np.abs(v) * t_c)
+        ok_w = (w == 0.0) | (w**2 <= 2.0 * angular_accel * np.abs(w) * t_c)
+    return np.asarray(ok_v & ok_w)
+
+
+def safe_command(
+    desired: Command, points: FloatArray, bounds: MotionBounds, *, margin: float,
+    horizon: float, step: float = 0.1, linear_samples: int = 5, angular_samples: int = 9,
+) -> Command:
+    """The admissible command closest to ``desired`` (``desired`` itself when admissible).
+
+    Direction-based planners (VFH+, gap) choose where to go, not whether the body can turn there:
+    in clutter a turn in place can sweep a corner into a post the filter then refuses to hit, and
+    the robot sits in FORWARD with a refused command. This checks ``desired`` and a small grid of
+    alternatives (``linear_samples`` speeds from 0 to ``desired.linear`` or the top speed,
+    ``angular_samples`` yaw rates over the full range) with :func:`admissible` along their arcs,
+    and returns the admissible one nearest to ``desired`` (speed and yaw rate each normalised by
+    its limit). When none is admissible the desired command is returned (the filter decides).
+    """
+    v_top = max(bounds.max_linear_speed, 1e-6)
+    w_top = max(bounds.max_angular_speed, 1e-6)
+    # Only points the body can reach within the horizon matter; the closest per bearing bin
+    # stands for its bin (this bounds the cost at 180 points).
+    reach = bounds.footprint.turning_radius + max(desired.linear, 0.1) * horizon + margin
+    points = nearest_per_bin(points, 180, reach)
+    vs = np.linspace(0.0, max(desired.linear, min(0.1, v_top)), linear_samples)
+    ws = np.linspace(-w_top, w_top, angular_samples)
+    vv, ww = np.meshgrid(vs, ws, indexing="ij")
+    v = np.concatenate(([desired.linear], vv.ravel()))
+    w = np.concatenate(([desired.angular], ww.ravel()))
+    ok = admissible(
+        v, w, arc_clearances(v, w, points, bounds.footprint, horizon, step), margin=margin,
+        step=step, linear_accel=bounds.max_linear_accel, angular_accel=bounds.max_angular_accel,
+    )
+    if ok[0] or not ok.any():
+        return desired
+    cost = np.abs(v - desired.linear) / v_top + np.abs(w - desired.angular) / w_top
+    cost = np.where(ok, cost, np.inf)
+    best = int(np.argmin(cost))
+    return Command(float(v[best]), float(w[best]))

@@ -96,6 +96,15 @@ class VFHConfig(Validated):
         0.3, "when exploring, score lost per pi of turn when choosing the open direction",
         minimum=0.0, maximum=10.0,
     )
+    check_margin: float = param(
+        0.06, "body-to-point distance [m] the command check treats as a collision (keep it above "
+        "the safety filter's margin so the filter is not the one refusing)", unit="m",
+        minimum=0.0, maximum=0.5,
+    )
+    check_horizon: float = param(
+        1.0, "duration [s] over which the chosen command's arc is checked (0 disables the check)",
+        unit="s", minimum=0.0, maximum=5.0,
+    )
     goal_tolerance: float = param(
         0.15, "distance to the goal [m] at which the planner stops", unit="m", minimum=0.0,
         maximum=5.0,
@@ -270,6 +279,10 @@ class VFHPlanner:
         cap = geo.guard_speed_cap(observation.sectors.front, self.guard_distance,
                                   cfg.guard_buffer, self.bounds.max_linear_accel,
                                   self.bounds.period)
+        command = geo.cap_speed(command, cap)
+        if cfg.check_horizon > 0.0:
+            command = geo.safe_command(command, points, self.bounds, margin=cfg.check_margin,
+                                       horizon=cfg.check_horizon)
         return geo.cap_speed(command, cap)
 
 

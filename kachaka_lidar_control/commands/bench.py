@@ -1,0 +1,331 @@
+"""``kachaka-lidar bench``: the BARN protocol for every planner, in parallel processes.
+
+Runs every ``grid_N.npy`` of a BARN directory (``DIR/grid_files/`` with ``DIR/path_files/``, or
+``DIR`` being ``grid_files`` itself) for each planner and each run, through the simulator's episode
+runner (:func:`kachaka_lidar_control.sim.episode.run_barn`): the supervisor with the velocity
+filter, LiDAR noise and dropouts, BARN's start, goal, 1 m success radius, 100 s timeout and metric
+(data/barn/README.md). Then it prints one row per planner and, with ``--json``, writes one JSON
+object per episode per line (JSON Lines).
+
+Seeds: episode ``(world, run)`` uses ``SeedSequence([seed, world, run])`` whatever the planner, so
+every planner meets the same noise draws at the start of the same episode. Planner budgets are
+measured with a frozen clock by default (reproducible runs, no fallbacks from machine load);
+``--wall-budgets`` enforces them in wall time.
+
+The table/record/metric helpers are pure and tested without the simulator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import json
+import math
+import re
+import sys
+import time
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+GRID_RE = re.compile(r"^grid_(\d+)\.npy$")
+BACKDROP_NOTE = (
+    "backdrop: far walls added beyond the BARN field so that the LiDAR has returns in the open "
+    "(the Kachaka reports no return as 0.0, which the supervisor treats as blind)"
+)
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """One benchmark episode, as written to the JSON Lines file.
+
+    Attributes:
+        planner: planner name.
+        world: BARN world index.
+        run: run number (0-based).
+        seed: the episode's generator seed.
+        success: reached within 1 m of the goal.
+        collision: the body touched an obstacle.
+        timeout: neither within the time limit.
+        time_s: task time [s] from the start of motion to the end (None if it never moved).
+        path_length_m: distance travelled [m].
+        metric: the BARN metric (0 unless successful).
+        min_clearance_m: smallest body-to-obstacle distance [m] seen (None if none measured).
+        fallbacks: planner fallbacks to reactive.
+        filter_interventions: decisions the velocity filter changed.
+    """
+
+    planner: str
+    world: int
+    run: int
+    seed: int
+    success: bool
+    collision: bool
+    timeout: bool
+    time_s: float | None
+    path_length_m: float
+    metric: float
+    min_clearance_m: float | None
+    fallbacks: int
+    filter_interventions: int
+
+    def to_json(self) -> str:
+        """One line of JSON, keys sorted."""
+        return json.dumps(asdict(self), sort_keys=True)
+
+
+@dataclass(frozen=True)
+class PlannerRow:
+    """Aggregates of one planner over its episodes (rates in [0, 1])."""
+
+    planner: str
+    episodes: int
+    success: float
+    collision: float
+    timeout: float
+    mean_time_s: float | None
+    mean_metric: float
+    fallbacks: int
+    filter_interventions: int
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode to run (picklable: it crosses the process boundary)."""
+
+    planner: str
+    world: int
+    run: int
+    seed: int
+    data_dir: str
+    noise_std: float
+    dropout_prob: float
+    backdrop: float
+    wall_budgets: bool
+    filter_name: str
+
+
+def barn_metric(success: bool, time_s: float | None, optimal_time: float) -> float:
+    """``success * optimal_time / clip(time, 2 optimal_time, 8 optimal_time)`` (BARN README)."""
+    if not success or time_s is None or not math.isfinite(time_s) or optimal_time <= 0.0:
+        return 0.0
+    return optimal_time / float(np.clip(time_s, 2.0 * optimal_time, 8.0 * optimal_time))
+
+
+def episode_seed(seed: int, world: int, run: int) -> int:
+    """The planner-independent seed of episode ``(world, run)``."""
+    return int(np.random.SeedSequence([seed, world, run]).generate_state(1)[0])
+
+
+def find_worlds(directory: Path) -> tuple[Path, list[int]]:
+    """The BARN data directory (with ``grid_files/`` and ``path_files/``) and its world indices.
+
+    Raises:
+        FileNotFoundError: when no ``grid_N.npy`` is found.
+    """
+    for base, grids in ((directory, directory / "grid_files"), (directory.parent, directory)):
+        found = sorted(
+            int(m.group(1)) for p in grids.glob("grid_*.npy") if (m := GRID_RE.match(p.name))
+        )
+        if found:
+            return base, found
+    raise FileNotFoundError(f"no grid_N.npy in {directory} or {directory / 'grid_files'}")
+
+
+def summarize(records: Iterable[EpisodeRecord]) -> list[PlannerRow]:
+    """One row per planner, in order of first appearance."""
+    by_planner: dict[str, list[EpisodeRecord]] = {}
+    for r in records:
+        by_planner.setdefault(r.planner, []).append(r)
+    rows = []
+    for name, rs in by_planner.items():
+        n = len(rs)
+        times = [r.time_s for r in rs if r.success and r.time_s is not None]
+        rows.append(PlannerRow(
+            planner=name,
+            episodes=n,
+            success=sum(r.success for r in rs) / n,
+            collision=sum(r.collision for r in rs) / n,
+            timeout=sum(r.timeout for r in rs) / n,
+            mean_time_s=float(np.mean(times)) if times else None,
+            mean_metric=float(np.mean([r.metric for r in rs])),
+            fallbacks=sum(r.fallbacks for r in rs),
+            filter_interventions=sum(r.filter_interventions for r in rs),
+        ))
+    return rows
+
+
+def format_table(rows: Sequence[PlannerRow]) -> str:
+    """A Markdown table of the rows (rates as percentages)."""
+    lines = [
+        "| planner | episodes | success | collision | timeout | mean time of successes [s] "
+        "| mean BARN metric | fallbacks | filter interventions |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        mean_time = f"{r.mean_time_s:.1f}" if r.mean_time_s is not None else "-"
+        lines.append(
+            f"| {r.planner} | {r.episodes} | {100 * r.success:.1f}% | {100 * r.collision:.1f}% "
+            f"| {100 * r.timeout:.1f}% | {mean_time} | {r.mean_metric:.4f} | {r.fallbacks} "
+            f"| {r.filter_interventions} |"
+        )
+    return "\n".join(lines)
+
+
+def write_records(records: Iterable[EpisodeRecord], path: Path) -> None:
+    """Write one JSON object per line."""
+    with path.open("w", encoding="utf-8") as f:
+        for r in records:
+            f.write(r.to_json() + "\n")
+
+
+def read_records(path: Path) -> list[EpisodeRecord]:
+    """Read a file written by :func:`write_records`."""
+    with path.open(encoding="utf-8") as f:
+        return [EpisodeRecord(**json.loads(line)) for line in f if line.strip()]
+
+
+def _module(name: str) -> Any:
+    """Import a sibling part by name (sim and safety land from their own branches)."""
+    return importlib.import_module(f"kachaka_lidar_control.{name}")
+
+
+def with_backdrop(world: Any, distance: float) -> Any:
+    """``world`` plus straight walls enclosing the open area beyond the BARN field.
+
+    The walls run ``distance`` [m] beyond the goal (y) and ``distance`` to each side of it (x),
+    from the end of the obstacle field (y = 9.6 m) on; they never come closer to the task than
+    ``distance``.
+    """
+    gx, gy = _module("sim.barn").BARN_GOAL
+    x0, x1, y0, y1 = gx - distance, gx + distance, 9.6, gy + distance
+    walls = np.array([[x0, y1, x1, y1], [x0, y0, x0, y1], [x1, y0, x1, y1]], dtype=np.float64)
+    segments = np.vstack([np.asarray(world.segments, dtype=np.float64).reshape(-1, 4), walls])
+    return dataclasses.replace(world, segments=segments,
+                               description=f"{world.description}; {BACKDROP_NOTE}")
+
+
+def command_filter(name: str) -> Any:
+    """The command filter named on the command line ("velocity" or "box")."""
+    safety = _module("safety")
+    if name == "box":
+        return safety.BoxFilter(safety.Limits())
+    return safety.VelocityFilter(safety.Limits(), safety.FilterConfig())
+
+
+def run_task(task: Task) -> EpisodeRecord:
+    """Run one BARN episode through the simulator's episode runner (in a worker process)."""
+    barn = _module("sim.barn").load_barn_world(task.world, task.data_dir)
+    world = with_backdrop(barn.world, task.backdrop) if task.backdrop > 0.0 else barn.world
+    lidar = _module("sim.lidar").LidarConfig(noise_std=task.noise_std,
+                                             dropout_prob=task.dropout_prob)
+    result = _module("sim.episode").run_episode(
+        world, task.planner, task.seed,
+        lidar=lidar,
+        command_filter=command_filter(task.filter_name),
+        optimal_time=barn.optimal_time,
+        budget_clock=time.perf_counter if task.wall_budgets else None,
+        record_trajectory=False,
+    )
+    clearance = float(result.summary.min_clearance)
+    return EpisodeRecord(
+        planner=task.planner,
+        world=task.world,
+        run=task.run,
+        seed=task.seed,
+        success=bool(result.success),
+        collision=result.outcome == "collision",
+        timeout=result.outcome == "timeout",
+        time_s=result.task_time,
+        path_length_m=float(result.summary.distance),
+        metric=barn_metric(bool(result.success), result.task_time, barn.optimal_time),
+        min_clearance_m=clearance if math.isfinite(clearance) else None,
+        fallbacks=int(result.planner_fallbacks),
+        filter_interventions=int(result.filter_interventions),
+    )
+
+
+def make_tasks(args: argparse.Namespace, data_dir: Path, worlds: Sequence[int]) -> list[Task]:
+    """Every (planner, world, run) episode of the command line."""
+    return [
+        Task(planner, world, run, episode_seed(args.seed, world, run), str(data_dir),
+             args.noise, args.dropout, args.backdrop, args.wall_budgets, args.filter)
+        for planner in args.planner
+        for world in worlds
+        for run in range(args.runs)
+    ]
+
+
+def run_tasks(tasks: Sequence[Task], jobs: int, progress: bool = True) -> list[EpisodeRecord]:
+    """Run the tasks in ``jobs`` processes with a tqdm progress bar; results in task order."""
+    from tqdm import tqdm
+
+    if jobs <= 1:
+        return [run_task(t) for t in tqdm(tasks, disable=not progress, unit="episode")]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        return list(tqdm(pool.map(run_task, tasks, chunksize=1), total=len(tasks),
+                         disable=not progress, unit="episode"))
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register ``bench`` and its arguments."""
+    p = subparsers.add_parser(
+        "bench", help="run the BARN benchmark for planners",
+        description="Run the BARN protocol on every grid_N.npy in --worlds for each planner.",
+    )
+    p.add_argument("--worlds", type=Path, required=True,
+                   help="BARN directory (with grid_files/ and path_files/) or its grid_files/")
+    p.add_argument("--planner", action="append", default=None, metavar="NAME",
+                   help="planner to run (repeatable; default: every non-test planner)")
+    p.add_argument("--runs", type=int, default=1, help="runs per world and planner")
+    p.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
+    p.add_argument("--json", type=Path, default=None, metavar="FILE",
+                   help="write one JSON record per episode (JSON Lines)")
+    p.add_argument("--seed", type=int, default=0, help="base seed of the episodes")
+    p.add_argument("--noise", type=float, default=0.01, help="LiDAR range noise std [m]")
+    p.add_argument("--dropout", type=float, default=0.01, help="LiDAR dropout probability")
+    p.add_argument("--backdrop", type=float, default=0.0, metavar="M",
+                   help="add walls M metres around the open area beyond the field (0: none)")
+    p.add_argument("--wall-budgets", action="store_true",
+                   help="enforce planner time budgets in wall time (default: frozen clock)")
+    p.add_argument("--filter", choices=("velocity", "box"), default="velocity",
+                   help="command filter: the safety VelocityFilter (default) or the box clamp")
+    p.add_argument("--limit", type=int, default=None, help="only the first N worlds")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark; print the table; 0 on success, 2 on bad arguments."""
+    from kachaka_lidar_control.planners import UnknownPlannerError, default_registry
+
+    registry = default_registry()
+    if args.planner is None:
+        args.planner = [n for n in registry.names() if not registry.get(n).test_only]
+    try:
+        for name in args.planner:
+            registry.get(name)
+        data_dir, worlds = find_worlds(args.worlds)
+    except (UnknownPlannerError, FileNotFoundError) as exc:
+        print(f"bench: {exc}", file=sys.stderr)
+        return 2
+    if args.runs < 1 or args.jobs < 1:
+        print("bench: --runs and --jobs must be at least 1", file=sys.stderr)
+        return 2
+    if args.limit is not None:
+        worlds = worlds[: args.limit]
+    tasks = make_tasks(args, data_dir, worlds)
+    started = time.perf_counter()
+    records = run_tasks(tasks, args.jobs, progress=not args.no_progress)
+    elapsed = time.perf_counter() - started
+    if args.json is not None:
+        write_records(records, args.json)
+    print(format_table(summarize(records)))
+    print(f"\n{len(records)} episodes on {len(worlds)} worlds in {elapsed:.0f} s "
+          f"with {args.jobs} jobs")
+    return 0
