@@ -35,7 +35,7 @@ import numpy as np
 
 GRID_RE = re.compile(r"^grid_(\d+)\.npy$")
 BACKDROP_NOTE = (
-    "backdrop: far walls added beyond the BARN field so that the LiDAR has returns in the open "
+    "backdrop: a walled room around the BARN area so that the LiDAR has returns in the open "
     "(the Kachaka reports no return as 0.0, which the supervisor treats as blind)"
 )
 
@@ -105,6 +105,7 @@ class Task:
     data_dir: str
     noise_std: float
     dropout_prob: float
+    range_max: float
     backdrop: float
     wall_budgets: bool
     filter_name: str
@@ -196,15 +197,17 @@ def _module(name: str) -> Any:
 
 
 def with_backdrop(world: Any, distance: float) -> Any:
-    """``world`` plus straight walls enclosing the open area beyond the BARN field.
+    """``world`` inside a walled room: ``distance`` [m] beyond the goal, ``2 * distance`` to each
+    side of it, from y = 0 (the containment wall's back) on.
 
-    The walls run ``distance`` [m] beyond the goal (y) and ``distance`` to each side of it (x),
-    from the end of the obstacle field (y = 9.6 m) on; they never come closer to the task than
-    ``distance``.
+    BARN leaves the area beyond its obstacle field open; a LiDAR that reports "no return" as 0.0
+    (the Kachaka) sees nothing there, which the supervisor rightly treats as blind. The room
+    gives every ray a return (with ``range_max`` large enough) without touching the field.
     """
     gx, gy = _module("sim.barn").BARN_GOAL
-    x0, x1, y0, y1 = gx - distance, gx + distance, 9.6, gy + distance
-    walls = np.array([[x0, y1, x1, y1], [x0, y0, x0, y1], [x1, y0, x1, y1]], dtype=np.float64)
+    x0, x1, y1 = gx - 2.0 * distance, gx + 2.0 * distance, gy + distance
+    walls = np.array([[x0, y1, x1, y1], [x0, 0.0, x0, y1], [x1, 0.0, x1, y1],
+                      [x0, 0.0, x1, 0.0]], dtype=np.float64)
     segments = np.vstack([np.asarray(world.segments, dtype=np.float64).reshape(-1, 4), walls])
     return dataclasses.replace(world, segments=segments,
                                description=f"{world.description}; {BACKDROP_NOTE}")
@@ -223,7 +226,8 @@ def run_task(task: Task) -> EpisodeRecord:
     barn = _module("sim.barn").load_barn_world(task.world, task.data_dir)
     world = with_backdrop(barn.world, task.backdrop) if task.backdrop > 0.0 else barn.world
     lidar = _module("sim.lidar").LidarConfig(noise_std=task.noise_std,
-                                             dropout_prob=task.dropout_prob)
+                                             dropout_prob=task.dropout_prob,
+                                             range_max=task.range_max)
     result = _module("sim.episode").run_episode(
         world, task.planner, task.seed,
         lidar=lidar,
@@ -254,7 +258,8 @@ def make_tasks(args: argparse.Namespace, data_dir: Path, worlds: Sequence[int]) 
     """Every (planner, world, run) episode of the command line."""
     return [
         Task(planner, world, run, episode_seed(args.seed, world, run), str(data_dir),
-             args.noise, args.dropout, args.backdrop, args.wall_budgets, args.filter)
+             args.noise, args.dropout, args.range_max, args.backdrop, args.wall_budgets,
+             args.filter)
         for planner in args.planner
         for world in worlds
         for run in range(args.runs)
@@ -289,8 +294,11 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="base seed of the episodes")
     p.add_argument("--noise", type=float, default=0.01, help="LiDAR range noise std [m]")
     p.add_argument("--dropout", type=float, default=0.01, help="LiDAR dropout probability")
+    p.add_argument("--range-max", type=float, default=10.0, metavar="M",
+                   help="LiDAR range [m] (the Kachaka's is not published; 10 is assumed)")
     p.add_argument("--backdrop", type=float, default=0.0, metavar="M",
-                   help="add walls M metres around the open area beyond the field (0: none)")
+                   help="put the world in a walled room M metres beyond the goal and 2M to its "
+                   "sides, so the open end is not blind (0: none, BARN as published)")
     p.add_argument("--wall-budgets", action="store_true",
                    help="enforce planner time budgets in wall time (default: frozen clock)")
     p.add_argument("--filter", choices=("velocity", "box"), default="velocity",
