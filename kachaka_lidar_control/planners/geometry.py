@@ -243,7 +243,8 @@ def safe_command(
     alternatives (``linear_samples`` speeds from 0 to ``desired.linear`` or the top speed,
     ``angular_samples`` yaw rates over the full range) with :func:`admissible` along their arcs,
     and returns the admissible one nearest to ``desired`` (speed and yaw rate each normalised by
-    its limit). When none is admissible the desired command is returned (the filter decides).
+    its limit), preferring any motion to standing still. When none is admissible the desired
+    command is returned (the filter decides).
     """
     v_top = max(bounds.max_linear_speed, 1e-6)
     w_top = max(bounds.max_angular_speed, 1e-6)
@@ -263,6 +264,9 @@ def safe_command(
     if ok[0] or not ok.any():
         return desired
     cost = np.abs(v - desired.linear) / v_top + np.abs(w - desired.angular) / w_top
+    # Standing still in FORWARD is a deadlock the supervisor never leaves: any admissible motion
+    # beats it (the largest cost of a moving candidate is 3).
+    cost += np.where((v == 0.0) & (w == 0.0), 3.5, 0.0)
     cost = np.where(ok, cost, np.inf)
     best = int(np.argmin(cost))
     return Command(float(v[best]), float(w[best]))
