@@ -320,10 +320,10 @@ def run(args: argparse.Namespace) -> int:
             registry.get(name)
         data_dir, worlds = find_worlds(args.worlds)
     except (UnknownPlannerError, FileNotFoundError) as exc:
-        print(f"bench: {exc}", file=sys.stderr)
+        sys.stderr.write(f"bench: {exc}\n")
         return 2
     if args.runs < 1 or args.jobs < 1:
-        print("bench: --runs and --jobs must be at least 1", file=sys.stderr)
+        sys.stderr.write("bench: --runs and --jobs must be at least 1\n")
         return 2
     if args.limit is not None:
         worlds = worlds[: args.limit]
@@ -333,7 +333,7 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - started
     if args.json is not None:
         write_records(records, args.json)
-    print(format_table(summarize(records)))
-    print(f"\n{len(records)} episodes on {len(worlds)} worlds in {elapsed:.0f} s "
-          f"with {args.jobs} jobs")
+    sys.stdout.write(format_table(summarize(records)) + "\n")
+    sys.stdout.write(f"\n{len(records)} episodes on {len(worlds)} worlds in {elapsed:.0f} s "
+                     f"with {args.jobs} jobs\n")
     return 0
