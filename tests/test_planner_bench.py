@@ -130,3 +130,19 @@ def test_one_real_episode_through_the_episode_runner(tmp_path: Path) -> None:
     (rec,) = read_records(out)
     assert (rec.planner, rec.world, rec.run) == ("vfh", 0, 0)
     assert rec.success + rec.collision + rec.timeout == 1
+
+
+def test_param_overrides_are_parsed_and_validated(tmp_path: Path) -> None:
+    import argparse
+
+    from kachaka_lidar_control.commands.bench import parse_param, planner_overrides
+
+    assert parse_param("vfh.speed=0.25") == ("vfh", "speed", 0.25)
+    assert parse_param("dwa.linear_samples=9") == ("dwa", "linear_samples", 9)
+    with pytest.raises(argparse.ArgumentTypeError):
+        parse_param("speed=0.2")
+    assert planner_overrides([("vfh", "speed", 0.2), ("vfh", "bins", 90)]) == {
+        "vfh": {"speed": 0.2, "bins": 90}}
+    base = _barn_dir(tmp_path / "barn", [0])
+    assert main(["bench", "--worlds", str(base), "--param", "vfh.speed=9"]) == 2
+    assert main(["bench", "--worlds", str(base), "--param", "vfh.nonsense=1"]) == 2

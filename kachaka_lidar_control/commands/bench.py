@@ -109,6 +109,7 @@ class Task:
     backdrop: float
     wall_budgets: bool
     filter_name: str
+    overrides: tuple[tuple[str, str, Any], ...] = ()
 
 
 def barn_metric(success: bool, time_s: float | None, optimal_time: float) -> float:
@@ -234,6 +235,7 @@ def run_task(task: Task) -> EpisodeRecord:
         command_filter=command_filter(task.filter_name),
         optimal_time=barn.optimal_time,
         budget_clock=time.perf_counter if task.wall_budgets else None,
+        planner_overrides=planner_overrides(task.overrides),
         record_trajectory=False,
     )
     clearance = float(result.summary.min_clearance)
@@ -254,12 +256,37 @@ def run_task(task: Task) -> EpisodeRecord:
     )
 
 
+def parse_param(text: str) -> tuple[str, str, Any]:
+    """``"vfh.speed=0.25"`` -> ``("vfh", "speed", 0.25)`` (the value is read as JSON if it can be).
+
+    Raises:
+        argparse.ArgumentTypeError: for text that is not ``PLANNER.FIELD=VALUE``.
+    """
+    name, sep, raw = text.partition("=")
+    planner, dot, field_name = name.partition(".")
+    if not (sep and dot and planner and field_name):
+        raise argparse.ArgumentTypeError(f"expected PLANNER.FIELD=VALUE, got {text!r}")
+    try:
+        value: Any = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return planner, field_name, value
+
+
+def planner_overrides(items: Iterable[tuple[str, str, Any]]) -> dict[str, dict[str, Any]]:
+    """``{planner: {field: value}}`` from parsed ``--param`` items."""
+    out: dict[str, dict[str, Any]] = {}
+    for planner, field_name, value in items:
+        out.setdefault(planner, {})[field_name] = value
+    return out
+
+
 def make_tasks(args: argparse.Namespace, data_dir: Path, worlds: Sequence[int]) -> list[Task]:
     """Every (planner, world, run) episode of the command line."""
     return [
         Task(planner, world, run, episode_seed(args.seed, world, run), str(data_dir),
              args.noise, args.dropout, args.range_max, args.backdrop, args.wall_budgets,
-             args.filter)
+             args.filter, tuple(args.param))
         for planner in args.planner
         for world in worlds
         for run in range(args.runs)
@@ -275,6 +302,12 @@ def run_tasks(tasks: Sequence[Task], jobs: int, progress: bool = True) -> list[E
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         return list(tqdm(pool.map(run_task, tasks, chunksize=1), total=len(tasks),
                          disable=not progress, unit="episode"))
+
+
+def _bounds() -> Any:
+    from kachaka_lidar_control.planners import MotionBounds
+
+    return MotionBounds()
 
 
 def add_parser(subparsers: Any) -> None:
@@ -303,6 +336,11 @@ def add_parser(subparsers: Any) -> None:
                    help="enforce planner time budgets in wall time (default: frozen clock)")
     p.add_argument("--filter", choices=("velocity", "box"), default="velocity",
                    help="command filter: the safety VelocityFilter (default) or the box clamp")
+    p.add_argument("--param", type=parse_param, action="append", default=[],
+                   metavar="PLANNER.FIELD=VALUE",
+                   help="override a planner setting, e.g. vfh.speed=0.25 (repeatable)")
+    p.add_argument("--world", type=int, action="append", default=None, metavar="N",
+                   help="only these world indices (repeatable)")
     p.add_argument("--limit", type=int, default=None, help="only the first N worlds")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -325,8 +363,16 @@ def run(args: argparse.Namespace) -> int:
     if args.runs < 1 or args.jobs < 1:
         sys.stderr.write("bench: --runs and --jobs must be at least 1\n")
         return 2
+    if args.world:
+        worlds = [w for w in worlds if w in set(args.world)]
     if args.limit is not None:
         worlds = worlds[: args.limit]
+    try:
+        for planner, config in planner_overrides(args.param).items():
+            registry.get(planner).build(_bounds(), config)
+    except (UnknownPlannerError, ValueError) as exc:
+        sys.stderr.write(f"bench: --param: {exc}\n")
+        return 2
     tasks = make_tasks(args, data_dir, worlds)
     started = time.perf_counter()
     records = run_tasks(tasks, args.jobs, progress=not args.no_progress)
