@@ -7,6 +7,13 @@ filter, LiDAR noise and dropouts, BARN's start, goal, 1 m success radius, 100 s 
 (data/barn/README.md). Then it prints one row per planner and, with ``--json``, writes one JSON
 object per episode per line (JSON Lines).
 
+Sensor semantics: BARN leaves the space beyond its obstacle field open. Gazebo's laser (the BARN
+challenge's) reports no return as +inf, which the estimator reads as free space (REP 117); the
+Kachaka reports 0.0, which it must read as invalid, so a front sector looking into the open is
+blind and the supervisor stops. ``--no-return inf`` (the default) runs BARN as the challenge does;
+``--no-return zero`` shows the Kachaka's behaviour; ``--backdrop M`` (with a larger
+``--range-max``) is a third option that walls the area in instead.
+
 Seeds: episode ``(world, run)`` uses ``SeedSequence([seed, world, run])`` whatever the planner, so
 every planner meets the same noise draws at the start of the same episode. Planner budgets are
 measured with a frozen clock by default (reproducible runs, no fallbacks from machine load);
@@ -106,6 +113,7 @@ class Task:
     noise_std: float
     dropout_prob: float
     range_max: float
+    no_return: str
     backdrop: float
     wall_budgets: bool
     filter_name: str
@@ -228,7 +236,8 @@ def run_task(task: Task) -> EpisodeRecord:
     world = with_backdrop(barn.world, task.backdrop) if task.backdrop > 0.0 else barn.world
     lidar = _module("sim.lidar").LidarConfig(noise_std=task.noise_std,
                                              dropout_prob=task.dropout_prob,
-                                             range_max=task.range_max)
+                                             range_max=task.range_max,
+                                             no_return=task.no_return)
     result = _module("sim.episode").run_episode(
         world, task.planner, task.seed,
         lidar=lidar,
@@ -285,7 +294,8 @@ def make_tasks(args: argparse.Namespace, data_dir: Path, worlds: Sequence[int]) 
     """Every (planner, world, run) episode of the command line."""
     return [
         Task(planner, world, run, episode_seed(args.seed, world, run), str(data_dir),
-             args.noise, args.dropout, args.range_max, args.backdrop, args.wall_budgets,
+             args.noise, args.dropout, args.range_max, args.no_return, args.backdrop,
+             args.wall_budgets,
              args.filter, tuple(args.param))
         for planner in args.planner
         for world in worlds
@@ -329,6 +339,10 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--dropout", type=float, default=0.01, help="LiDAR dropout probability")
     p.add_argument("--range-max", type=float, default=10.0, metavar="M",
                    help="LiDAR range [m] (the Kachaka's is not published; 10 is assumed)")
+    p.add_argument("--no-return", choices=("inf", "zero"), default="inf",
+                   help="what a ray with no return reads: inf (REP 117, as Gazebo's laser in the "
+                   "BARN challenge; default) or zero (the Kachaka's invalid reading: the open end "
+                   "of a BARN world is then blind and the supervisor stops)")
     p.add_argument("--backdrop", type=float, default=0.0, metavar="M",
                    help="put the world in a walled room M metres beyond the goal and 2M to its "
                    "sides, so the open end is not blind (0: none, BARN as published)")
