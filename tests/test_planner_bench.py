@@ -146,3 +146,18 @@ def test_param_overrides_are_parsed_and_validated(tmp_path: Path) -> None:
     base = _barn_dir(tmp_path / "barn", [0])
     assert main(["bench", "--worlds", str(base), "--param", "vfh.speed=9"]) == 2
     assert main(["bench", "--worlds", str(base), "--param", "vfh.nonsense=1"]) == 2
+
+
+def test_backdrop_walls_enclose_the_task_without_touching_the_field() -> None:
+    from kachaka_lidar_control.commands.bench import with_backdrop
+    from kachaka_lidar_control.sim.barn import BARN_GOAL, barn_world
+
+    world = barn_world(np.zeros((30, 30), dtype=np.int64))
+    walled = with_backdrop(world, 3.0)
+    added = walled.segments[len(world.segments):]
+    assert added.shape == (4, 4)
+    assert np.array_equal(walled.circles, world.circles)
+    top = added[0]
+    assert top[1] == top[3] == pytest.approx(BARN_GOAL[1] + 3.0)
+    assert min(added[1][0], added[2][0]) == pytest.approx(BARN_GOAL[0] - 6.0)
+    assert "backdrop" in walled.description
