@@ -15,7 +15,7 @@ from typing import Any
 
 from kachaka_lidar_control.config import ParamSpec, Validated, param, specs
 from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
-from kachaka_lidar_control.planners import PlannerRegistry, default_registry
+from kachaka_lidar_control.planners import GuardConfig, PlannerRegistry, default_registry
 from kachaka_lidar_control.safety.limits import Limits
 from kachaka_lidar_control.supervisor.config import SupervisorConfig
 
@@ -70,6 +70,7 @@ def controller_groups(registry: PlannerRegistry | None = None) -> list[ParamGrou
     """Every parameter group of the controller node, planners' groups included."""
     groups = [
         ParamGroup("supervisor", "", SupervisorConfig),
+        ParamGroup("planner_guard", "", GuardConfig),
         ParamGroup("geometry", "", GeometryConfig),
         ParamGroup("node", "", NodeConfig),
         ParamGroup("estimation", "estimation.", FilterConfig),

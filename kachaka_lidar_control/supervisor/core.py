@@ -29,9 +29,11 @@ from kachaka_lidar_control.estimation.config import FilterConfig, GeometryConfig
 from kachaka_lidar_control.estimation.perception import Estimator, Perception
 from kachaka_lidar_control.estimation.scan import Scan, validate_scan
 from kachaka_lidar_control.planners import (
+    GuardConfig,
     MotionBounds,
     Observation,
     Planner,
+    PlannerGuard,
     PlannerRegistry,
     default_registry,
 )
@@ -116,6 +118,7 @@ class Supervisor:
         command_filter: CommandFilter | None = None,
         budget_clock: Callable[[], float] = time.perf_counter,
         audit: AuditTrail | None = None,
+        guard: GuardConfig | None = None,
     ) -> None:
         self.config = config or SupervisorConfig()
         self.geometry = geometry or GeometryConfig()
@@ -130,8 +133,10 @@ class Supervisor:
         self.machine = SupervisorMachine(AuditListener(self.audit))
         self.watchdog = Watchdog(self.config.scan_timeout)
         self.counters: Counter[str] = Counter()
+        self.guard_config = guard or GuardConfig()
         self._fallback = self._build("reactive")
         self._planner = self._build(self.config.planner)
+        self._guard = self._new_guard()
         self._perception: Perception | None = None
         self._forward_nominal: Command | None = None
         self._planner_used = self._planner.name
@@ -143,6 +148,10 @@ class Supervisor:
         self._receipts: deque[float] = deque(maxlen=20)
 
     # -- configuration -------------------------------------------------------------------------
+
+    def _new_guard(self) -> PlannerGuard:
+        return PlannerGuard.from_config(self._planner, self._fallback, self.guard_config,
+                                        clock=self.budget_clock)
 
     def _build(self, name: str) -> Planner:
         entry = self.registry.get(name)
@@ -173,6 +182,8 @@ class Supervisor:
         """
         old = self._planner.name
         self._planner = self._build(name)
+        self._guard.set_primary(self._planner)
+        self._planner_used = self._planner.name
         self._forward_nominal = None
         if old != name:
             self.audit.emit("planner_switch", now, previous=old, planner=name)
@@ -203,6 +214,8 @@ class Supervisor:
             self.planner_overrides = dict(planner_overrides)
         self._fallback = self._build("reactive")
         self._planner = self._build(self.config.planner)
+        self._guard = self._new_guard()
+        self._planner_used = self._planner.name
         self._forward_nominal = None
 
     def set_goal(self, goal: tuple[float, float] | None) -> None:
@@ -298,32 +311,14 @@ class Supervisor:
             goal=self._goal,
             stamp=perception.stamp,
         )
-        planner = self._planner
-        cause: str | None = None
-        start = self.budget_clock()
-        try:
-            command = planner.plan(observation)
-        except Exception as exc:  # a failing planner is replaced, never fatal
-            cause = f"raised {type(exc).__name__}: {exc}"
-        else:
-            elapsed = self.budget_clock() - start
-            if not command.is_finite():
-                cause = f"non-finite command ({command.linear}, {command.angular})"
-            elif elapsed > planner.budget_s:
-                cause = f"{elapsed * 1e3:.1f} ms > {planner.budget_s * 1e3:.1f} ms budget"
-        if cause is None:
-            self._note_planner(planner.name, now, None)
-            return command
-        self.counters["planner_fallbacks"] += 1
-        self._note_planner(self._fallback.name, now, f"{planner.name} -> reactive: {cause}")
-        return self._fallback.plan(observation)
-
-    def _note_planner(self, used: str, now: float, cause: str | None) -> None:
-        if used != self._planner_used:
-            kind = "planner_fallback" if cause else "planner_recovered"
-            self.audit.emit(kind, now, previous=self._planner_used, planner=used,
-                            cause=cause or "planner succeeded")
-            self._planner_used = used
+        out = self._guard.plan(observation)
+        if out.fallback_cause is not None:
+            self.counters["planner_fallbacks"] += 1
+        if out.switched and out.switch_kind is not None:
+            self.audit.emit(out.switch_kind, now, previous=self._planner_used,
+                            planner=out.planner_used, cause=out.switch_cause)
+        self._planner_used = out.planner_used
+        return out.command
 
     def _filter(
         self, nominal: Command, points: np.ndarray, dt: float, *, scan_ok: bool, now: float
