@@ -12,7 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS: tuple[str, ...] = ("demo", "bench")
+COMMANDS: tuple[str, ...] = ("audit", "bench", "demo", "params", "replay")
 
 
 def build_parser() -> argparse.ArgumentParser:
