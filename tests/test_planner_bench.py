@@ -120,7 +120,9 @@ def test_bench_rejects_an_unknown_planner_and_a_missing_dir(
 @pytest.mark.slow
 def test_one_real_episode_through_the_episode_runner(tmp_path: Path) -> None:
     pytest.importorskip("kachaka_lidar_control.sim.episode")
-    data = Path("/work/shared/data/barn")
+    from kachaka_lidar_control.sim.barn import DEFAULT_BARN_DIR
+
+    data = Path(DEFAULT_BARN_DIR)
     if not (data / "grid_files" / "grid_0.npy").exists():
         pytest.skip("BARN data not present")
     out = tmp_path / "one.jsonl"
