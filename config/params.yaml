@@ -114,6 +114,8 @@
       lookahead: 2.0
       # free corridor [m] toward the goal below which the heading aims at the free direction closest to the goal instead (range 0.1..10)
       carrot_distance: 1.0
+      # the carrot keeps its previous side while that side is open and at most this much farther [rad] from the goal's bearing than the best one (0: no memory) (range 0..3.14159)
+      carrot_hold: 0.6
       # when exploring, score lost per pi of turn when choosing the open direction (range 0..10)
       explore_turn_penalty: 0.3
       # distance to the goal [m] at which the planner stops (range 0..5)

@@ -278,3 +278,19 @@ def test_planners_handle_empty_and_non_finite_points() -> None:
         for points in (np.zeros((0, 2)), weird):
             for goal in (None, (2.0, 0.0), (float("nan"), 0.0), (0.01, 0.0)):
                 assert planner.plan(obs(points, goal=goal)).is_finite()
+
+
+def test_dwa_carrot_keeps_its_side_of_a_block() -> None:
+    # A wall across the goal's bearing, open on both sides: the carrot picks a side, and keeps
+    # the previous side when the other is only slightly closer to the goal's bearing.
+    wall = np.column_stack([np.full(31, 0.9), np.linspace(-0.3, 0.3, 31)])
+    dwa = DWAPlanner(DWAConfig(), BOUNDS)
+    o = obs(wall, goal=(3.0, -0.05), stamp=1.0)
+    points = geo.nearest_per_bin(wall, 120, 3.0)
+    free = DWAPlanner(DWAConfig(carrot_hold=0.0), BOUNDS).target(o, points)
+    assert free[1] < 0.0  # without memory: the right side, nearer the goal's bearing
+    dwa._carrot, dwa._carrot_stamp = 0.6, 1.0  # it was heading round the left side
+    held = dwa.target(o, points)
+    assert held[1] > 0.0
+    assert dwa.target(obs([], goal=(3.0, 0.0), stamp=1.1), np.zeros((0, 2))) == (3.0, 0.0)
+    assert dwa._carrot is None  # the goal is in sight again: memory cleared

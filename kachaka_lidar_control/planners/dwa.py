@@ -18,10 +18,10 @@ Per scan, vectorised over every (sample, time step, point) triple:
    capped at ``clearance_cap``, velocity ``v / max``.
 
 The target is the goal, or the free direction closest to it when the goal's own direction is
-blocked (see :meth:`DWAPlanner.target`), or when exploring a point ``lookahead`` ahead in the most
-open direction.
-With no admissible sample the planner turns in place toward the target (the supervisor and the
-safety filter decide whether that is allowed). Units: metres, radians, seconds.
+blocked, holding its previous side of a block (see :meth:`DWAPlanner.target`), or when
+exploring a point ``lookahead`` ahead in the most open direction. With no admissible sample the
+planner turns in place toward the target (the supervisor and the safety filter decide whether
+that is allowed). Units: metres, radians, seconds.
 """
 
 from __future__ import annotations
@@ -93,6 +93,11 @@ class DWAConfig(Validated):
         1.0, "free corridor [m] toward the goal below which the heading aims at the free "
         "direction closest to the goal instead", unit="m", minimum=0.1, maximum=10.0,
     )
+    carrot_hold: float = param(
+        0.6, "the carrot keeps its previous side while that side is open and at most this much "
+        "farther [rad] from the goal's bearing than the best one (0: no memory)", unit="rad",
+        minimum=0.0, maximum=math.pi,
+    )
     explore_turn_penalty: float = param(
         0.3, "when exploring, score lost per pi of turn when choosing the open direction",
         minimum=0.0, maximum=10.0,
@@ -112,6 +117,8 @@ class DWAPlanner:
     name: str = "dwa"
     budget_s: float = field(init=False)
     guard_distance: float | None = field(init=False)
+    _carrot: float | None = field(default=None, init=False, repr=False)
+    _carrot_stamp: float = field(default=0.0, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.budget_s = self.config.budget
@@ -170,12 +177,32 @@ class DWAPlanner:
         needed = min(cfg.carrot_distance, distance)
         ahead = geo.corridor_clearance(points, np.asarray([bearing]), half, distance)
         if float(ahead[0]) >= needed - 1e-9:
+            self._carrot = None
             return float(observation.goal[0]), float(observation.goal[1])
         open_ = room >= min(needed, float(room.max()))
         gaps = np.where(open_, geo.angular_gap(directions, bearing), np.inf)
         best = float(directions[int(np.argmin(gaps))])
+        best = self._held_carrot(observation, points, best, bearing, half, needed)
+        self._carrot, self._carrot_stamp = best, observation.stamp
         reach = min(distance, cfg.lookahead)
         return reach * math.cos(best), reach * math.sin(best)
+
+    def _held_carrot(self, observation: Observation, points: FloatArray, best: float,
+                     bearing: float, half: float, needed: float) -> float:
+        """Keep the previous carrot side while it stays open and not much worse than ``best``.
+
+        Without it the carrot flips between the two sides of a block as the robot turns, and DWA
+        circles in front of it.
+        """
+        if self._carrot is None:
+            return best
+        dt = float(np.clip(observation.stamp - self._carrot_stamp, 0.0, 1.0))
+        held = float(geo.wrap(self._carrot - observation.velocity.angular * dt))
+        room = geo.corridor_clearance(points, np.asarray([held]), half, self.config.lookahead)
+        worse = float(geo.angular_gap(held, bearing)) - float(geo.angular_gap(best, bearing))
+        if float(room[0]) >= needed - 1e-9 and worse <= self.config.carrot_hold:
+            return held
+        return best
 
     def score(
         self, v: FloatArray, w: FloatArray, clearance: FloatArray, goal: tuple[float, float]
