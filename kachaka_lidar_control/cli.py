@@ -12,7 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS: tuple[str, ...] = ("audit", "bench", "demo", "params", "replay")
+COMMANDS: tuple[str, ...] = ("audit", "bench", "demo", "params", "replay", "verify")
 
 
 def build_parser() -> argparse.ArgumentParser:

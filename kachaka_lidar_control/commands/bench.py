@@ -223,11 +223,13 @@ def with_backdrop(world: Any, distance: float) -> Any:
 
 
 def command_filter(name: str) -> Any:
-    """The command filter named on the command line ("velocity" or "box")."""
-    safety = _module("safety")
+    """The command filter named on the command line: None for "velocity" (the supervisor then
+    builds its default ``VelocityFilter``, timed by the episode's budget clock, so a run is
+    reproducible unless ``--wall-budgets``), the speed-box clamp for "box"."""
     if name == "box":
+        safety = _module("safety")
         return safety.BoxFilter(safety.Limits())
-    return safety.VelocityFilter(safety.Limits(), safety.FilterConfig())
+    return None
 
 
 def run_task(task: Task) -> EpisodeRecord:
