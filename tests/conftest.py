@@ -7,30 +7,44 @@ whole session, so parallel test runs on one machine never share a domain (DEVELO
 
 from __future__ import annotations
 
-import fcntl
 import os
-from pathlib import Path
-from typing import IO
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
-_LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "kachaka_lidar_control-domains"
-_held: list[IO[str]] = []
+import pytest
 
+from kachaka_lidar_control.ros.isolation import DomainClaim, claim_free_domain
 
-def _claim_domain() -> int:
-    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    for domain in range(11, 100):
-        handle = (_LOCK_DIR / f"{domain}.lock").open("w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        _held.append(handle)
-        return domain
-    raise RuntimeError("no free ROS_DOMAIN_ID in 11..99 for this test run")
+if TYPE_CHECKING:
+    from rclpy.context import Context
 
+    from tests.dds import Probe
+
+_held: list[DomainClaim] = []
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 if "KLC_TEST_DOMAIN_CLAIMED" not in os.environ:
-    os.environ["ROS_DOMAIN_ID"] = str(_claim_domain())
+    # the claim (a lock file) is held for the whole session; child processes inherit the domain
+    _held.append(claim_free_domain())
+    os.environ["ROS_DOMAIN_ID"] = str(_held[0].domain)
     os.environ["KLC_TEST_DOMAIN_CLAIMED"] = "1"
+
+
+@pytest.fixture(scope="module")
+def context() -> Iterator[Context]:
+    """An rclpy context of the test process's own, for one test module."""
+    from tests.dds import new_context, shutdown_context
+
+    ctx = new_context()
+    yield ctx
+    shutdown_context(ctx)
+
+
+@pytest.fixture
+def probe(context: Context) -> Iterator[Probe]:
+    """A probe node on the test's context: publishes scans, records what the controller says."""
+    from tests.dds import Probe
+
+    p = Probe(context)
+    yield p
+    p.close()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import signal
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -12,16 +11,9 @@ from rclpy.context import Context
 
 from kachaka_lidar_control.commands import audit as audit_cmd
 from kachaka_lidar_control.data.audit_file import parse_lines, read_text, summarize, verify_file
-from tests.dds import NodeProcess, Probe, controller_argv, make_scan, new_context, shutdown_context
+from tests.dds import NodeProcess, Probe, controller_argv, make_scan
 
 pytestmark = pytest.mark.dds
-
-
-@pytest.fixture(scope="module")
-def context() -> Iterator[Context]:
-    ctx = new_context()
-    yield ctx
-    shutdown_context(ctx)
 
 
 def test_node_audit_file_is_a_closed_intact_chain(context: Context, tmp_path: Path) -> None:

@@ -6,7 +6,6 @@ import json
 import signal
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -21,18 +20,9 @@ from tests.dds import (
     Probe,
     controller_argv,
     make_scan,
-    new_context,
-    shutdown_context,
 )
 
 pytestmark = pytest.mark.dds
-
-
-@pytest.fixture(scope="module")
-def context() -> Iterator[Context]:
-    ctx = new_context()
-    yield ctx
-    shutdown_context(ctx)
 
 
 def _wait_for_text(proc: NodeProcess, text: str, timeout: float) -> bool:

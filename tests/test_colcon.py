@@ -15,14 +15,13 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from rclpy.context import Context
 from sensor_msgs.msg import LaserScan
 
-from tests.dds import SCAN_QOS, Probe, new_context, shutdown_context
+from tests.dds import SCAN_QOS, Probe
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "kachaka_lidar_control"
@@ -136,13 +135,6 @@ def _stop(proc: subprocess.Popen[bytes]) -> int:
             proc.kill()
             proc.wait(5)
     return int(proc.returncode)
-
-
-@pytest.fixture(scope="module")
-def context() -> Iterator[Context]:
-    ctx = new_context()
-    yield ctx
-    shutdown_context(ctx)
 
 
 @pytest.mark.slow

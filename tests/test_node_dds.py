@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 from rcl_interfaces.msg import ParameterType
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
@@ -20,27 +19,11 @@ from tests.dds import (
     controller_argv,
     decode,
     make_scan,
-    new_context,
-    shutdown_context,
 )
 
 pytestmark = pytest.mark.dds
 
 CLEAR, NEAR = 3.0, 0.5
-
-
-@pytest.fixture(scope="module")
-def context() -> Iterator[Context]:
-    ctx = new_context()
-    yield ctx
-    shutdown_context(ctx)
-
-
-@pytest.fixture
-def probe(context: Context) -> Iterator[Probe]:
-    p = Probe(context)
-    yield p
-    p.close()
 
 
 def _start(tmp_path: Path, *ros_args: str, script: bool = False) -> NodeProcess:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +15,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from kachaka_lidar_control.commands.params import render_yaml, yaml_value
 from kachaka_lidar_control.parameters import ParamGroup, controller_groups, defaults
 from kachaka_lidar_control.safety.limits import Limits
-from tests.dds import NodeProcess, Probe, controller_argv, make_scan, new_context, shutdown_context
+from tests.dds import NodeProcess, Probe, controller_argv, make_scan
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / "config" / "params.yaml"
@@ -75,13 +74,6 @@ def test_yaml_values_round_trip_with_their_type(value: Any, text: str) -> None:
     loaded = yaml.safe_load(f"x: {text}")["x"]
     assert loaded == value
     assert type(loaded) is type(value)
-
-
-@pytest.fixture(scope="module")
-def context() -> Iterator[Context]:
-    ctx = new_context()
-    yield ctx
-    shutdown_context(ctx)
 
 
 def _get(probe: Probe, names: list[str]) -> dict[str, Any]:

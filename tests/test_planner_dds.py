@@ -6,12 +6,10 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from geometry_msgs.msg import PoseStamped
-from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import String
@@ -23,25 +21,9 @@ from tests.dds import (
     controller_argv,
     decode,
     make_scan,
-    new_context,
-    shutdown_context,
 )
 
 pytestmark = pytest.mark.dds
-
-
-@pytest.fixture(scope="module")
-def context() -> Iterator[Context]:
-    ctx = new_context()
-    yield ctx
-    shutdown_context(ctx)
-
-
-@pytest.fixture
-def probe(context: Context) -> Iterator[Probe]:
-    p = Probe(context)
-    yield p
-    p.close()
 
 
 def _diag_value(probe: Probe, key: str) -> str | None:

@@ -23,7 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from tests.dds import REPO, NodeProcess, child_env, new_context, shutdown_context
+from tests.dds import REPO, NodeProcess, child_env
 
 pytestmark = pytest.mark.dds
 
@@ -88,13 +88,6 @@ class SimProbe:
     def close(self) -> None:
         self.executor.remove_node(self.node)
         self.node.destroy_node()
-
-
-@pytest.fixture(scope="module")
-def context() -> Iterator[Context]:
-    ctx = new_context()
-    yield ctx
-    shutdown_context(ctx)
 
 
 @pytest.fixture

@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from kachaka_lidar_control.commands.console import err as _err
+from kachaka_lidar_control.commands.console import out as _out
 from kachaka_lidar_control.data.audit_file import (
     AuditSummary,
     Problem,
@@ -33,14 +35,6 @@ EXIT_TRUNCATED = 3
 EXIT_UNREADABLE = 4
 
 
-def _out(text: str) -> None:
-    """CLI output (stdout), one line."""
-    sys.stdout.write(text + "\n")
-
-
-def _err(text: str) -> None:
-    """CLI diagnostics (stderr), one line."""
-    sys.stderr.write(text + "\n")
 
 
 def add_parser(subparsers: Any) -> None:

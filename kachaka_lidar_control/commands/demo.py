@@ -40,6 +40,7 @@ from typing import IO, Any
 import numpy as np
 
 import kachaka_lidar_control
+from kachaka_lidar_control.commands.console import out as _say
 from kachaka_lidar_control.planners import default_registry
 from kachaka_lidar_control.ros.isolation import ensure_isolated_env
 from kachaka_lidar_control.sim.plot import plot_trajectory
@@ -57,11 +58,6 @@ STARTUP_TIMEOUT = 30.0
 STOP_TIMEOUT = 10.0
 READY_MARK = "started:"
 GOAL_RADIUS = 1.0  # [m] the BARN success radius, for worlds with a goal
-
-
-def _say(text: str) -> None:
-    sys.stdout.write(text + "\n")
-    sys.stdout.flush()
 
 
 def add_parser(subparsers: Any) -> None:

@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from kachaka_lidar_control.commands.console import err as _err
 from kachaka_lidar_control.config import ParamSpec, replace, specs
 from kachaka_lidar_control.parameters import ParamGroup, controller_groups, markdown_table
 
@@ -35,10 +36,6 @@ HEADER = (
     "# \"/**\" matches the node under any namespace or name remapping.",
 )
 
-
-def _err(text: str) -> None:
-    """CLI diagnostics (stderr), one line."""
-    sys.stderr.write(text + "\n")
 
 
 def yaml_value(value: Any) -> str:

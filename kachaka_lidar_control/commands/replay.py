@@ -25,6 +25,8 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import IO, Any
 
+from kachaka_lidar_control.commands.console import err as _err
+from kachaka_lidar_control.commands.console import out as _out
 from kachaka_lidar_control.commands.params import load_params_file
 from kachaka_lidar_control.data.audit_file import JsonlAuditSink, summarize
 from kachaka_lidar_control.data.bag import DEFAULT_SCAN_TOPIC, BagError
@@ -42,14 +44,6 @@ EXIT_OK = 0
 EXIT_ERROR = 2
 
 
-def _out(text: str) -> None:
-    """CLI output (stdout), one line."""
-    sys.stdout.write(text + "\n")
-
-
-def _err(text: str) -> None:
-    """CLI diagnostics (stderr), one line."""
-    sys.stderr.write(text + "\n")
 
 
 def add_parser(subparsers: Any) -> None:

@@ -11,12 +11,8 @@ import json
 import sys
 from typing import Any
 
+from kachaka_lidar_control.commands.console import out as _out
 from kachaka_lidar_control.safety.verify import all_checks, run_checks
-
-
-def _out(text: str) -> None:
-    # sys.stdout rather than print: the house rule keeps print out of the package (cli.py aside).
-    sys.stdout.write(text + "\n")
 
 
 def add_parser(subparsers: Any) -> None:
