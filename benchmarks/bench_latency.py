@@ -1,0 +1,268 @@
+"""Scan-to-command latency over real DDS: the controller node vs a 10 Hz-timer baseline.
+
+What is measured: the time from publishing a LaserScan (``time.monotonic()`` just before
+``publish``) to receiving, in the same benchmark process, the Twist that the scan caused. The
+controller runs as a separate process (``python -m kachaka_lidar_control.ros.controller_node``,
+one per planner); the baseline is ``benchmarks/baseline_timer_node.py`` (decides on a 10 Hz timer
+from the latest scan, as the plain reference node does). Everything is on loopback, isolated.
+
+How a command is matched to its scan (sign of change): two scenes alternate, A (all sectors clear:
+FORWARD, the planner runs) and B (front and right blocked: ROTATE_LEFT). A warm-up learns each
+scene's steady command ``c_A``, ``c_B``; let ``d = c_A - c_B``. Every received command ``c_j`` gets
+the sign of ``(c_j - c_{j-1}) . d``: positive means "moved towards A's answer", negative "towards
+B's", zero "unchanged" (a timer republish of a constant command). Only a scan of the other scene
+can reverse the direction, so the response to a scan of scene A published at ``t_k`` is the first
+command received after ``t_k`` whose sign is positive (and likewise for B). This holds when the
+velocity filter ramps the command under acceleration limits (every step of the ramp moves in the
+same direction) and whatever the node's 10 Hz republish timer does in between.
+
+The scan period is stretched slightly (by ``SWEEPS * 0.1 s`` over the whole run, at most 20 %, so
+about 1.7 % for a 30 s run) so that the scans' phase relative to the 10 Hz timers sweeps uniformly,
+as an unsynchronised LiDAR's does.
+
+The scene switches every ``block`` scans. The controller reacts to each scan, so its block is 1:
+every scan is a sample. The baseline reacts only on its timer, so its block spans 0.2 s (two of
+its periods) and the sample is the switch scan: the delay until the baseline's command reflects
+the change. A switch with no matching command before the next switch of the same scene is
+counted as lost.
+
+Run (full, about 15 minutes with five planners)::
+
+    python -m benchmarks.bench_latency --json bench-output/latency.json
+
+Smoke (a few seconds): ``--planners reactive --rates 10 --rays 400 --seconds 2``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from sensor_msgs.msg import LaserScan
+
+from benchmarks.common import ThreadedProbe, isolate, machine_line, percentiles, scene
+from tests.dds import NodeProcess, child_env, controller_argv
+
+SCENE_A = (3.0, 3.0, 3.0)  # FORWARD: the planner is consulted
+SCENE_B = (0.5, 0.5, 3.0)  # front and right blocked: ROTATE_LEFT
+BASELINE = "baseline-10Hz-timer"
+EPS = 1e-7
+TIMER_PERIOD = 0.1  # [s] the node's republish timer and the baseline's decision timer
+SWEEPS = 5
+MAX_DETUNE = 0.2
+
+
+@dataclass
+class Result:
+    """Latency of one controller at one rate and ray count [ms]."""
+
+    controller: str
+    planner: str
+    rate_hz: float
+    rays: int
+    block: int
+    samples: int
+    lost: int
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+    forward_p99_ms: float
+    c_a: tuple[float, float] = (math.nan, math.nan)
+    c_b: tuple[float, float] = (math.nan, math.nan)
+    latencies_ms: list[float] = field(default_factory=list, repr=False)
+
+
+def direction_signs(commands: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """+1/-1/0 per received command: moved towards c_A, towards c_B, or unchanged."""
+    proj = np.zeros(len(commands))
+    if len(commands) > 1:
+        proj[1:] = np.diff(commands, axis=0) @ d
+    return np.where(proj > EPS, 1, np.where(proj < -EPS, -1, 0))
+
+
+def match(
+    times: np.ndarray, signs: np.ndarray, switches: Sequence[tuple[float, int]],
+    horizon: Sequence[float],
+) -> list[float | None]:
+    """Latency [s] of each switch ``(t_k, sign)``: first command after ``t_k`` with that sign
+    received before ``horizon[k]``; None when there is none (lost)."""
+    out: list[float | None] = []
+    for (t_k, sign), end in zip(switches, horizon, strict=True):
+        j = int(np.searchsorted(times, t_k, side="left"))
+        found = None
+        while j < len(times) and times[j] < end:
+            if signs[j] == sign:
+                found = float(times[j] - t_k)
+                break
+            j += 1
+        out.append(found)
+    return out
+
+
+def steady_command(probe: ThreadedProbe, msg: LaserScan, rate: float, seconds: float) -> np.ndarray:
+    """Stream one scene; return the last command received (the scene's steady answer)."""
+    probe.stream(msg, seconds, rate)
+    time.sleep(0.05)
+    last = probe.last_command()
+    if last is None:
+        raise RuntimeError("no command received while streaming a scene")
+    return np.asarray(last, dtype=float)
+
+
+def measure(
+    probe: ThreadedProbe, *, controller: str, planner: str, rate: float, rays: int,
+    seconds: float, block: int, warmup: float = 1.0,
+) -> Result:
+    """Alternate scenes A and B at ``rate`` for ``seconds`` and match every switch."""
+    a, b = scene(*SCENE_A, rays), scene(*SCENE_B, rays)
+    c_a = steady_command(probe, a, rate, warmup)
+    c_b = steady_command(probe, b, rate, warmup)
+    d = c_a - c_b
+    if float(np.hypot(*d)) < 1e-6:
+        raise RuntimeError(f"scenes A and B give the same command {c_a}: cannot match")
+    n = max(2 * block, round(seconds * rate))
+    # Detune the scan period so the scans' phase sweeps the node's 10 Hz timer SWEEPS times over
+    # the run (a real LiDAR is not synchronised with it); without it the baseline would show one
+    # fixed phase offset instead of its distribution.
+    period = (1.0 + min(MAX_DETUNE, SWEEPS * TIMER_PERIOD * rate / n)) / rate
+    start = time.monotonic() + 0.05
+    switches: list[tuple[float, int]] = []
+    for k in range(n):
+        slot = start + k * period
+        delay = slot - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        is_a = (k // block) % 2 == 0
+        t = probe.publish(a if is_a else b)
+        if k % block == 0:
+            switches.append((t, 1 if is_a else -1))
+    time.sleep(max(0.3, 3 * block * period))
+    cmds = probe.commands_since(start - 1.0)
+    times = np.array([c[0] for c in cmds])
+    values = np.array([c[1:] for c in cmds], dtype=float).reshape(-1, 2)
+    signs = direction_signs(values, d)
+    # a match is only credible before the next switch to the same scene
+    horizon = [switches[i + 2][0] if i + 2 < len(switches) else switches[i][0] + 2 * block * period
+               for i in range(len(switches))]
+    lat = match(times, signs, switches, horizon)
+    got = [x * 1e3 for x in lat if x is not None]
+    fwd = [x * 1e3 for x, (_, s) in zip(lat, switches, strict=True) if x is not None and s > 0]
+    st, st_f = percentiles(got), percentiles(fwd)
+    return Result(controller, planner, rate, rays, block, len(switches), lat.count(None),
+                  st["p50"], st["p99"], st["max"], st_f["p99"],
+                  (float(c_a[0]), float(c_a[1])), (float(c_b[0]), float(c_b[1])), got)
+
+
+def available_planners() -> list[str]:
+    """Registered planners a robot would run (test-only planners excluded)."""
+    from kachaka_lidar_control.planners import default_registry
+
+    registry = default_registry()
+    return [n for n in registry.names() if not registry.get(n).test_only]
+
+
+def run_controller(
+    name: str, argv: list[str], planner: str, args: argparse.Namespace, logdir: Path,
+    block_for: dict[float, int],
+) -> list[Result]:
+    """Start one node process, measure every rate x ray count, stop it."""
+    proc = NodeProcess(argv, logdir / f"{name}-{planner}.log", env=child_env()).start()
+    probe = ThreadedProbe(f"latency_probe_{os.getpid()}")
+    results: list[Result] = []
+    try:
+        if not probe.wait_for_controller(30.0):
+            raise RuntimeError(f"{name} did not come up:\n{proc.output()[-2000:]}")
+        for rate in args.rates:
+            for rays in args.rays:
+                r = measure(probe, controller=name, planner=planner, rate=rate, rays=rays,
+                            seconds=args.seconds, block=block_for[rate])
+                results.append(r)
+                print(row(r), flush=True)
+        if not proc.alive():
+            raise RuntimeError(f"{name} died:\n{proc.output()[-2000:]}")
+    finally:
+        probe.close()
+        proc.stop()
+    return results
+
+
+HEADER = ("| controller | planner | rate [Hz] | rays | samples | lost | p50 [ms] | p99 [ms] "
+          "| max [ms] | p99 FORWARD scans [ms] |\n|---|---|---|---|---|---|---|---|---|---|")
+
+
+def row(r: Result) -> str:
+    return (f"| {r.controller} | {r.planner} | {r.rate_hz:g} | {r.rays} | {r.samples} | {r.lost} "
+            f"| {r.p50_ms:.2f} | {r.p99_ms:.2f} | {r.max_ms:.2f} | {r.forward_p99_ms:.2f} |")
+
+
+def ratios(results: Sequence[Result]) -> list[str]:
+    """Baseline / controller p50 and p99 for each (planner, rate, rays)."""
+    base = {(r.rate_hz, r.rays): r for r in results if r.controller == BASELINE}
+    lines = ["| planner | rate [Hz] | rays | baseline p50 / node p50 | baseline p99 / node p99 |",
+             "|---|---|---|---|---|"]
+    for r in results:
+        b = base.get((r.rate_hz, r.rays))
+        if r.controller == BASELINE or b is None:
+            continue
+        lines.append(f"| {r.planner} | {r.rate_hz:g} | {r.rays} | {b.p50_ms / r.p50_ms:.0f}x "
+                     f"| {b.p99_ms / r.p99_ms:.0f}x |")
+    return lines
+
+
+def parse(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--planners", nargs="*", default=None,
+                   help="planners to measure (default: every non-test planner registered)")
+    p.add_argument("--rates", nargs="*", type=float, default=[10.0, 40.0])
+    p.add_argument("--rays", nargs="*", type=int, default=[400, 2000])
+    p.add_argument("--seconds", type=float, default=30.0, help="measurement per configuration")
+    p.add_argument("--baseline-block-s", type=float, default=0.2,
+                   help="scene duration for the baseline (>= two of its 0.1 s periods)")
+    p.add_argument("--no-baseline", action="store_true")
+    p.add_argument("--json", type=Path, default=None, help="write all results here")
+    p.add_argument("--logdir", type=Path, default=None, help="node logs (default: a temp dir)")
+    return p.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> list[Result]:
+    """Run the benchmark; print markdown tables; return the results."""
+    args = parse(argv)
+    iso = isolate()
+    planners = args.planners or available_planners()
+    print(f"# bench_latency: {machine_line()}; {iso}; load average {os.getloadavg()}")
+    print(f"# command: {' '.join(['python -m benchmarks.bench_latency', *sys.argv[1:]])}")
+    with tempfile.TemporaryDirectory(prefix="bench_latency_") as tmp:
+        logdir = args.logdir or Path(tmp)
+        logdir.mkdir(parents=True, exist_ok=True)
+        print(HEADER, flush=True)
+        results: list[Result] = []
+        node_block = {rate: 1 for rate in args.rates}
+        for planner in planners:
+            argv_node = controller_argv("-p", f"planner:={planner}")
+            results += run_controller("node", argv_node, planner, args, logdir, node_block)
+        if not args.no_baseline:
+            base_block = {r: max(1, math.ceil(args.baseline_block_s * r - 1e-9))
+                          for r in args.rates}
+            argv_base = [sys.executable, "-m", "benchmarks.baseline_timer_node"]
+            results += run_controller(BASELINE, argv_base, "reference policy", args, logdir,
+                                      base_block)
+            print()
+            print("\n".join(ratios(results)))
+    print(f"# finished {machine_line()}; load average {os.getloadavg()}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps([asdict(r) for r in results], indent=1))
+    return results
+
+
+if __name__ == "__main__":
+    main()
