@@ -42,7 +42,7 @@ import os
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -118,22 +118,27 @@ def steady_command(probe: ThreadedProbe, msg: LaserScan, rate: float, seconds: f
     return np.asarray(last, dtype=float)
 
 
-def measure(
-    probe: ThreadedProbe, *, controller: str, planner: str, rate: float, rays: int,
-    seconds: float, block: int, warmup: float = 1.0,
-) -> Result:
-    """Alternate scenes A and B at ``rate`` for ``seconds`` and match every switch."""
-    a, b = scene(*SCENE_A, rays), scene(*SCENE_B, rays)
+def learn_scenes(
+    probe: ThreadedProbe, a: LaserScan, b: LaserScan, rate: float, warmup: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steady commands of scenes A and B (streamed ``warmup`` seconds each)."""
     c_a = steady_command(probe, a, rate, warmup)
     c_b = steady_command(probe, b, rate, warmup)
-    d = c_a - c_b
-    if float(np.hypot(*d)) < 1e-6:
+    if float(np.hypot(*(c_a - c_b))) < 1e-6:
         raise RuntimeError(f"scenes A and B give the same command {c_a}: cannot match")
-    n = max(2 * block, round(seconds * rate))
-    # Detune the scan period so the scans' phase sweeps the node's 10 Hz timer SWEEPS times over
-    # the run (a real LiDAR is not synchronised with it); without it the baseline would show one
-    # fixed phase offset instead of its distribution.
-    period = (1.0 + min(MAX_DETUNE, SWEEPS * TIMER_PERIOD * rate / n)) / rate
+    return c_a, c_b
+
+
+def alternate(
+    probe: ThreadedProbe, a: LaserScan, b: LaserScan, d: np.ndarray, *, period: float, n: int,
+    block: int, hook: Callable[[int], None] | None = None,
+) -> tuple[list[tuple[float, int]], list[float | None]]:
+    """Publish ``n`` scans, switching scene every ``block``; match each switch.
+
+    Returns:
+        The switches ``(publish time, +1 for A / -1 for B)`` and each one's latency [s] (None:
+        lost). ``hook(k)`` runs after scan ``k`` is published (for sampling, never timed).
+    """
     start = time.monotonic() + 0.05
     switches: list[tuple[float, int]] = []
     for k in range(n):
@@ -145,6 +150,8 @@ def measure(
         t = probe.publish(a if is_a else b)
         if k % block == 0:
             switches.append((t, 1 if is_a else -1))
+        if hook is not None:
+            hook(k)
     time.sleep(max(0.3, 3 * block * period))
     cmds = probe.commands_since(start - 1.0)
     times = np.array([c[0] for c in cmds])
@@ -153,7 +160,22 @@ def measure(
     # a match is only credible before the next switch to the same scene
     horizon = [switches[i + 2][0] if i + 2 < len(switches) else switches[i][0] + 2 * block * period
                for i in range(len(switches))]
-    lat = match(times, signs, switches, horizon)
+    return switches, match(times, signs, switches, horizon)
+
+
+def measure(
+    probe: ThreadedProbe, *, controller: str, planner: str, rate: float, rays: int,
+    seconds: float, block: int, warmup: float = 1.0,
+) -> Result:
+    """Alternate scenes A and B at ``rate`` for ``seconds`` and match every switch."""
+    a, b = scene(*SCENE_A, rays), scene(*SCENE_B, rays)
+    c_a, c_b = learn_scenes(probe, a, b, rate, warmup)
+    n = max(2 * block, round(seconds * rate))
+    # Detune the scan period so the scans' phase sweeps the node's 10 Hz timer SWEEPS times over
+    # the run (a real LiDAR is not synchronised with it); without it the baseline would show one
+    # fixed phase offset instead of its distribution.
+    period = (1.0 + min(MAX_DETUNE, SWEEPS * TIMER_PERIOD * rate / n)) / rate
+    switches, lat = alternate(probe, a, b, c_a - c_b, period=period, n=n, block=block)
     got = [x * 1e3 for x in lat if x is not None]
     fwd = [x * 1e3 for x, (_, s) in zip(lat, switches, strict=True) if x is not None and s > 0]
     st, st_f = percentiles(got), percentiles(fwd)
@@ -176,7 +198,8 @@ def run_controller(
 ) -> list[Result]:
     """Start one node process, measure every rate x ray count, stop it."""
     proc = NodeProcess(argv, logdir / f"{name}-{planner}.log", env=child_env()).start()
-    probe = ThreadedProbe(f"latency_probe_{os.getpid()}")
+    # no subscription to ~/transitions: the probe only wakes for commands
+    probe = ThreadedProbe(f"latency_probe_{os.getpid()}", transitions=False)
     results: list[Result] = []
     try:
         if not probe.wait_for_controller(30.0):

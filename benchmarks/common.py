@@ -98,7 +98,9 @@ class ThreadedProbe:
     arriving command as soon as it is taken, so publishing never delays the measurement.
     """
 
-    def __init__(self, name: str = "bench_probe", *, keep_full: bool = False) -> None:
+    def __init__(
+        self, name: str = "bench_probe", *, keep_full: bool = False, transitions: bool = True
+    ) -> None:
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = Node(name, context=self.context)
@@ -109,7 +111,10 @@ class ThreadedProbe:
         self.lock = threading.Lock()
         self.scan_pub = self.node.create_publisher(LaserScan, SCAN_TOPIC, SCAN_QOS)
         self.node.create_subscription(Twist, CMD_TOPIC, self._on_cmd, 100)
-        self.node.create_subscription(String, TRANSITIONS_TOPIC, self._on_transition, AUDIT_QOS)
+        if transitions:
+            self.node.create_subscription(
+                String, TRANSITIONS_TOPIC, self._on_transition, AUDIT_QOS
+            )
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 

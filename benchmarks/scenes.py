@@ -1,0 +1,96 @@
+"""Random indoor scenes for the benchmarks: a room with round obstacles, ray-cast analytically.
+
+Pure numpy (no ROS), seeded by the caller's ``numpy.random.Generator``. Readings are in the
+Kachaka's laser frame (yawed +90 degrees, ``laser_x`` ahead of base_link), covering a full turn,
+with Gaussian noise and a small fraction of dropouts (0.0) and NaNs, as a real LiDAR returns.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from kachaka_lidar_control.estimation.scan import Scan
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Shape of the random scenes.
+
+    Attributes:
+        room_min: smallest half-extent of the room around the robot [m].
+        room_max: largest half-extent [m].
+        obstacles: number of round obstacles.
+        radius: (min, max) obstacle radius [m].
+        noise: standard deviation of the range noise [m].
+        dropout: fraction of readings returned as 0.0 (no return).
+        nan: fraction of readings returned as NaN.
+        range_min: the LiDAR's minimum range [m].
+        range_max: the LiDAR's maximum range [m].
+        laser_x: laser offset ahead of base_link [m].
+    """
+
+    room_min: float = 1.0
+    room_max: float = 4.0
+    obstacles: int = 6
+    radius: tuple[float, float] = (0.05, 0.4)
+    noise: float = 0.01
+    dropout: float = 0.02
+    nan: float = 0.005
+    range_min: float = 0.05
+    range_max: float = 10.0
+    laser_x: float = 0.156
+
+
+def _box_exit(ox: float, oy: float, dx: FloatArray, dy: FloatArray,
+              box: tuple[float, float, float, float]) -> FloatArray:
+    """Distance along each unit ray from an inside point to the box's boundary."""
+    x0, x1, y0, y1 = box
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.where(dx > 0, (x1 - ox) / dx, np.where(dx < 0, (x0 - ox) / dx, np.inf))
+        ty = np.where(dy > 0, (y1 - oy) / dy, np.where(dy < 0, (y0 - oy) / dy, np.inf))
+    return np.asarray(np.minimum(tx, ty), dtype=np.float64)
+
+
+def _circle_hits(ox: float, oy: float, dx: FloatArray, dy: FloatArray,
+                 centres: FloatArray, radii: FloatArray) -> FloatArray:
+    """Nearest positive hit distance of each ray over all circles (inf when none)."""
+    cx = centres[:, 0][:, None] - ox
+    cy = centres[:, 1][:, None] - oy
+    b = cx * dx[None, :] + cy * dy[None, :]
+    c = cx * cx + cy * cy - radii[:, None] ** 2
+    disc = b * b - c
+    with np.errstate(invalid="ignore"):
+        t = b - np.sqrt(disc)
+    t = np.where((disc >= 0) & (t > 0), t, np.inf)
+    return np.asarray(t.min(axis=0), dtype=np.float64)
+
+
+def random_scan(rng: np.random.Generator, n: int, spec: SceneSpec = SceneSpec(),
+                stamp: float = 0.0) -> Scan:
+    """One random room scan with ``n`` rays over [-pi, pi) in the laser frame."""
+    half = rng.uniform(spec.room_min, spec.room_max, size=4)
+    box = (-half[0], half[1], -half[2], half[3])
+    k = spec.obstacles
+    centres = np.column_stack((rng.uniform(box[0], box[1], k), rng.uniform(box[2], box[3], k)))
+    # keep obstacles off the robot's body so the scene is a plausible one
+    far = np.hypot(centres[:, 0], centres[:, 1]) > 0.45
+    centres = centres[far]
+    radii = rng.uniform(spec.radius[0], spec.radius[1], size=len(centres))
+    increment = 2 * math.pi / n
+    theta = -math.pi + increment * np.arange(n)
+    phi = theta + math.pi / 2
+    dx, dy = np.cos(phi), np.sin(phi)
+    ox, oy = spec.laser_x, 0.0
+    r = np.minimum(_box_exit(ox, oy, dx, dy, box), _circle_hits(ox, oy, dx, dy, centres, radii))
+    r = r + rng.normal(0.0, spec.noise, size=n)
+    r = np.where(r > spec.range_max, np.inf, r)
+    u = rng.random(n)
+    r = np.where(u < spec.dropout, 0.0, r)
+    r = np.where((u >= spec.dropout) & (u < spec.dropout + spec.nan), np.nan, r)
+    return Scan.from_fields(r, -math.pi, increment, spec.range_min, spec.range_max, stamp)
