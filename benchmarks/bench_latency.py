@@ -55,6 +55,12 @@ from tests.dds import NodeProcess, child_env, controller_argv
 SCENE_A = (3.0, 3.0, 3.0)  # FORWARD: the planner is consulted
 SCENE_B = (0.5, 0.5, 3.0)  # front and right blocked: ROTATE_LEFT
 BASELINE = "baseline-10Hz-timer"
+NODE = "node"
+NODE_DEFAULT = "node, default estimation"
+# The Kalman filter's outlier gate believes a sudden increase of distance only on the next scan
+# (docs/estimation.md), so scenes alternating on every scan would never read as clear; without it
+# every other stage (REP 117 readings, self-filter, hysteresis) still runs on every scan.
+NO_KALMAN = ("-p", "estimation.kalman:=false")
 EPS = 1e-7
 TIMER_PERIOD = 0.1  # [s] the node's republish timer and the baseline's decision timer
 SWEEPS = 5
@@ -165,9 +171,10 @@ def alternate(
 
 def measure(
     probe: ThreadedProbe, *, controller: str, planner: str, rate: float, rays: int,
-    seconds: float, block: int, warmup: float = 1.0,
+    seconds: float, block: int, warmup: float = 1.0, only: int | None = None,
 ) -> Result:
-    """Alternate scenes A and B at ``rate`` for ``seconds`` and match every switch."""
+    """Alternate scenes A and B at ``rate`` for ``seconds`` and match every switch (or only the
+    switches to scene ``only``: +1 A, -1 B)."""
     a, b = scene(*SCENE_A, rays), scene(*SCENE_B, rays)
     c_a, c_b = learn_scenes(probe, a, b, rate, warmup)
     n = max(2 * block, round(seconds * rate))
@@ -176,6 +183,9 @@ def measure(
     # fixed phase offset instead of its distribution.
     period = (1.0 + min(MAX_DETUNE, SWEEPS * TIMER_PERIOD * rate / n)) / rate
     switches, lat = alternate(probe, a, b, c_a - c_b, period=period, n=n, block=block)
+    if only is not None:
+        kept = [(sw, x) for sw, x in zip(switches, lat, strict=True) if sw[1] == only]
+        switches, lat = [sw for sw, _ in kept], [x for _, x in kept]
     got = [x * 1e3 for x in lat if x is not None]
     fwd = [x * 1e3 for x, (_, s) in zip(lat, switches, strict=True) if x is not None and s > 0]
     st, st_f = percentiles(got), percentiles(fwd)
@@ -192,30 +202,66 @@ def available_planners() -> list[str]:
     return [n for n in registry.names() if not registry.get(n).test_only]
 
 
-def run_controller(
-    name: str, argv: list[str], planner: str, args: argparse.Namespace, logdir: Path,
-    block_for: dict[float, int],
-) -> list[Result]:
-    """Start one node process, measure every rate x ray count, stop it."""
-    proc = NodeProcess(argv, logdir / f"{name}-{planner}.log", env=child_env()).start()
+@dataclass(frozen=True)
+class Setup:
+    """One controller process and how it is measured.
+
+    Attributes:
+        controller: label in the tables.
+        planner: label of the planner.
+        argv: command line of the process.
+        block_s: how long each scene lasts [s] (None: one scan, every scan a sample).
+        only: count only switches to this scene (-1: to B, an obstacle appearing), None: both.
+    """
+
+    controller: str
+    planner: str
+    argv: tuple[str, ...]
+    block_s: float | None = None
+    only: int | None = None
+
+    def block(self, rate: float) -> int:
+        return 1 if self.block_s is None else max(1, math.ceil(self.block_s * rate - 1e-9))
+
+
+def run_setup(setup: Setup, args: argparse.Namespace, logdir: Path) -> list[Result]:
+    """Start one process, measure every rate x ray count, stop it."""
+    log = logdir / f"{setup.controller}-{setup.planner}.log".replace(" ", "_")
+    proc = NodeProcess(list(setup.argv), log, env=child_env()).start()
     # no subscription to ~/transitions: the probe only wakes for commands
     probe = ThreadedProbe(f"latency_probe_{os.getpid()}", transitions=False)
     results: list[Result] = []
     try:
         if not probe.wait_for_controller(30.0):
-            raise RuntimeError(f"{name} did not come up:\n{proc.output()[-2000:]}")
+            raise RuntimeError(f"{setup.controller} did not come up:\n{proc.output()[-2000:]}")
         for rate in args.rates:
             for rays in args.rays:
-                r = measure(probe, controller=name, planner=planner, rate=rate, rays=rays,
-                            seconds=args.seconds, block=block_for[rate])
+                r = measure(probe, controller=setup.controller, planner=setup.planner,
+                            rate=rate, rays=rays, seconds=args.seconds,
+                            block=setup.block(rate), only=setup.only)
                 results.append(r)
                 print(row(r), flush=True)
         if not proc.alive():
-            raise RuntimeError(f"{name} died:\n{proc.output()[-2000:]}")
+            raise RuntimeError(f"{setup.controller} died:\n{proc.output()[-2000:]}")
     finally:
         probe.close()
         proc.stop()
     return results
+
+
+def setups(args: argparse.Namespace) -> list[Setup]:
+    """The node per planner, the node with default estimation, and the baseline."""
+    out = [Setup(NODE, planner, tuple(controller_argv("-p", f"planner:={planner}",
+                                                      *NO_KALMAN)))
+           for planner in (args.planners or available_planners())]
+    if not args.no_default_estimation:
+        out.append(Setup(NODE_DEFAULT, "reactive", tuple(controller_argv()), block_s=0.3,
+                         only=-1))
+    if not args.no_baseline:
+        out.append(Setup(BASELINE, "reference policy",
+                         (sys.executable, "-m", "benchmarks.baseline_timer_node"),
+                         block_s=args.baseline_block_s))
+    return out
 
 
 HEADER = ("| controller | planner | rate [Hz] | rays | samples | lost | p50 [ms] | p99 [ms] "
@@ -230,13 +276,14 @@ def row(r: Result) -> str:
 def ratios(results: Sequence[Result]) -> list[str]:
     """Baseline / controller p50 and p99 for each (planner, rate, rays)."""
     base = {(r.rate_hz, r.rays): r for r in results if r.controller == BASELINE}
-    lines = ["| planner | rate [Hz] | rays | baseline p50 / node p50 | baseline p99 / node p99 |",
-             "|---|---|---|---|---|"]
+    lines = ["| controller | planner | rate [Hz] | rays | baseline p50 / node p50 "
+             "| baseline p99 / node p99 |", "|---|---|---|---|---|---|"]
     for r in results:
         b = base.get((r.rate_hz, r.rays))
         if r.controller == BASELINE or b is None:
             continue
-        lines.append(f"| {r.planner} | {r.rate_hz:g} | {r.rays} | {b.p50_ms / r.p50_ms:.0f}x "
+        lines.append(f"| {r.controller} | {r.planner} | {r.rate_hz:g} | {r.rays} "
+                     f"| {b.p50_ms / r.p50_ms:.0f}x "
                      f"| {b.p99_ms / r.p99_ms:.0f}x |")
     return lines
 
@@ -251,6 +298,8 @@ def parse(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--baseline-block-s", type=float, default=0.2,
                    help="scene duration for the baseline (>= two of its 0.1 s periods)")
     p.add_argument("--no-baseline", action="store_true")
+    p.add_argument("--no-default-estimation", action="store_true",
+                   help="skip the run of the node with its default estimation (Kalman on)")
     p.add_argument("--json", type=Path, default=None, help="write all results here")
     p.add_argument("--logdir", type=Path, default=None, help="node logs (default: a temp dir)")
     return p.parse_args(argv)
@@ -260,7 +309,6 @@ def main(argv: Sequence[str] | None = None) -> list[Result]:
     """Run the benchmark; print markdown tables; return the results."""
     args = parse(argv)
     iso = isolate()
-    planners = args.planners or available_planners()
     print(f"# bench_latency: {machine_line()}; {iso}; load average {os.getloadavg()}")
     print(f"# command: {' '.join(['python -m benchmarks.bench_latency', *sys.argv[1:]])}")
     with tempfile.TemporaryDirectory(prefix="bench_latency_") as tmp:
@@ -268,16 +316,9 @@ def main(argv: Sequence[str] | None = None) -> list[Result]:
         logdir.mkdir(parents=True, exist_ok=True)
         print(HEADER, flush=True)
         results: list[Result] = []
-        node_block = {rate: 1 for rate in args.rates}
-        for planner in planners:
-            argv_node = controller_argv("-p", f"planner:={planner}")
-            results += run_controller("node", argv_node, planner, args, logdir, node_block)
+        for setup in setups(args):
+            results += run_setup(setup, args, logdir)
         if not args.no_baseline:
-            base_block = {r: max(1, math.ceil(args.baseline_block_s * r - 1e-9))
-                          for r in args.rates}
-            argv_base = [sys.executable, "-m", "benchmarks.baseline_timer_node"]
-            results += run_controller(BASELINE, argv_base, "reference policy", args, logdir,
-                                      base_block)
             print()
             print("\n".join(ratios(results)))
     print(f"# finished {machine_line()}; load average {os.getloadavg()}")

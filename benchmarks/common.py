@@ -27,6 +27,7 @@ from geometry_msgs.msg import Twist
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
@@ -102,7 +103,9 @@ class ThreadedProbe:
         self, name: str = "bench_probe", *, keep_full: bool = False, transitions: bool = True
     ) -> None:
         self.context = Context()
-        rclpy.init(context=self.context)
+        # no rclpy signal handler: Ctrl+C must reach the script as KeyboardInterrupt so that its
+        # finally blocks stop the node processes it started
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

@@ -2,11 +2,13 @@
 
 The node runs as a separate process; the probe alternates the latency benchmark's scenes A and B
 on every scan (worst case: every scan is a transition, audited and logged) and matches each
-command to its scan as ``bench_latency`` does. The node's resident set size (``VmRSS`` of its
-process) is sampled every ``--rss-every`` seconds. Reported per window (default one minute):
-samples, lost, p50/p99/max latency, RSS at the window's end; then RSS growth (end minus the end of
-the first window, so start-up allocations are excluded, and end minus start), and the latency
-drift as the least-squares slope of the per-window p50 and p99 [ms per minute].
+command to its scan as ``bench_latency`` does (so, as there, with ``estimation.kalman:=false``:
+the Kalman gate would hold an alternating scene; every other stage runs). The node's resident
+set size (``VmRSS`` of its process) is sampled every ``--rss-every`` seconds. Reported per
+window (default one minute): samples, lost, p50/p99/max latency, RSS at the window's end; then
+RSS growth (end minus the end of the first window, so start-up allocations are excluded, and end
+minus start), and the latency drift as the least-squares slope of the per-window p50 and p99
+[ms per minute].
 
 Every received command is also checked: finite, 0 <= v <= 0.3 m/s, |w| <= 1.57 rad/s.
 
@@ -31,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.bench_latency import SCENE_A, SCENE_B, alternate, learn_scenes
+from benchmarks.bench_latency import NO_KALMAN, SCENE_A, SCENE_B, alternate, learn_scenes
 from benchmarks.common import (
     ThreadedProbe,
     command_ok,
@@ -74,7 +76,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="soak_") as tmp:
         log = (args.logdir or Path(tmp)) / "soak-node.log"
         log.parent.mkdir(parents=True, exist_ok=True)
-        argv = controller_argv("-p", f"planner:={args.planner}")
+        argv = controller_argv("-p", f"planner:={args.planner}", *NO_KALMAN)
         proc = NodeProcess(argv, log, env=child_env()).start()
         assert proc.proc is not None
         pid = proc.proc.pid

@@ -32,10 +32,21 @@ def test_match_skips_republishes_and_moves_the_other_way() -> None:
     assert lat[2] is None  # nothing after t=3: lost, never invented
 
 
+def test_setups_cover_planners_default_estimation_and_baseline() -> None:
+    args = bench_latency.parse(["--planners", "reactive", "vfh"])
+    got = [(s.controller, s.planner, s.block(40.0), s.only) for s in bench_latency.setups(args)]
+    assert got == [
+        ("node", "reactive", 1, None), ("node", "vfh", 1, None),
+        ("node, default estimation", "reactive", 12, -1),
+        (bench_latency.BASELINE, "reference policy", 8, None),
+    ]
+
+
 @pytest.mark.dds
 def test_smoke_node_and_baseline_every_switch_matched() -> None:
     results = bench_latency.main(
-        ["--planners", "reactive", "--rates", "40", "--rays", "400", "--seconds", "1"]
+        ["--planners", "reactive", "--rates", "40", "--rays", "400", "--seconds", "1",
+         "--no-default-estimation"]
     )
     by = {r.controller: r for r in results}
     assert set(by) == {"node", bench_latency.BASELINE}
