@@ -274,7 +274,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             node.publish_stop()
             deadline = time.monotonic() + 0.05
             while time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.01)
+                time.sleep(0.01)  # not spin_once: a scan or tick callback would publish motion
         node.close()
         executor.remove_node(node)
         node.destroy_node()
