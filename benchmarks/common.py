@@ -136,6 +136,19 @@ class ThreadedProbe:
         with self.lock:
             self.rec.transitions.append((time.monotonic(), msg.data))
 
+    def subscribe(self, msg_type: Any, topic: str, qos: Any = 10) -> list[tuple[float, Any]]:
+        """Record ``(monotonic time, message)`` of every message on ``topic`` in the list
+        returned (appended under ``self.lock``)."""
+        out: list[tuple[float, Any]] = []
+
+        def cb(msg: Any) -> None:
+            t = time.monotonic()
+            with self.lock:
+                out.append((t, msg))
+
+        self.node.create_subscription(msg_type, topic, cb, qos)
+        return out
+
     def publish(self, msg: LaserScan) -> float:
         """Stamp and publish a scan; return the monotonic time just before publishing."""
         stamp_now(msg, self.node)

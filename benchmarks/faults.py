@@ -33,6 +33,7 @@ One: ``--only sigint``; smaller counts: ``--repeats 2``.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import signal
@@ -58,6 +59,8 @@ PERIOD = 0.1
 STOP_DEADLINE = SCAN_TIMEOUT + PERIOD  # [s] the contract: zero within timeout + one period
 JITTER = 0.05  # [s] allowed for delivery and scheduling on a shared 2-core machine
 CLEAR = (3.0, 3.0, 3.0)
+SIM_HOLD = 0.3  # [s] kachaka_sim's base.command_hold default (the Kachaka's)
+SIM_DECEL_S = 0.2  # [s] from 0.2 m/s at kachaka_sim's default 1 m/s^2
 
 
 @dataclass
@@ -399,13 +402,76 @@ def fault_signal(args: argparse.Namespace, logdir: Path, sig: int) -> FaultRow:
     return row
 
 
+def _speed_series(truth: Sequence[tuple[float, Any]]) -> list[tuple[float, float]]:
+    """(time, planar speed [m/s]) from consecutive ground-truth poses."""
+    out = []
+    for (_, a), (t1, b) in itertools.pairwise(truth):
+        dt = (b.header.stamp.sec - a.header.stamp.sec) + 1e-9 * (
+            b.header.stamp.nanosec - a.header.stamp.nanosec)
+        if dt > 0:
+            d = np.hypot(b.pose.position.x - a.pose.position.x,
+                         b.pose.position.y - a.pose.position.y)
+            out.append((t1, float(d / dt)))
+    return out
+
+
 def fault_restart_with_sim(args: argparse.Namespace, logdir: Path) -> FaultRow:
+    """Kill (SIGKILL, then SIGTERM, alternately) and restart the controller while the simulator
+    keeps running; measure how long the simulated robot takes to stop and to move again."""
     row = FaultRow("restart_with_sim")
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import String
+
+    from tests.dds import AUDIT_QOS
+
+    env = child_env()
+    sim = NodeProcess([sys.executable, "-m", "kachaka_lidar_control.ros.sim_node", "--ros-args",
+                       "-p", f"world:={args.sim_world}"], logdir / "sim.log", env=env).start()
+    probe = ThreadedProbe(f"sim_probe_{os.getpid()}", transitions=False)
+    truth = probe.subscribe(PoseStamped, "/kachaka_sim/truth")
+    collisions = probe.subscribe(String, "/kachaka_sim/collision", AUDIT_QOS)
+    stop_s: dict[str, list[float]] = {"SIGKILL": [], "SIGTERM": []}
+    resume = []
     try:
-        import kachaka_lidar_control.ros.sim_node  # noqa: F401
-    except ImportError:
-        row.notes.append("not run: no kachaka_lidar_control.ros.sim_node on this branch yet")
+        if not probe.wait_for(lambda: len(truth) > 0, 30.0):
+            raise RuntimeError(f"kachaka_sim did not come up:\n{sim.output()[-2000:]}")
+        for i in range(args.repeats):
+            sig = signal.SIGKILL if i % 2 == 0 else signal.SIGTERM
+            ctl = NodeProcess(controller_argv(), logdir / f"ctl-{i}.log", env=env).start()
+            t_start = time.monotonic()
+            moved = probe.wait_for(lambda t=t_start: any(
+                s > 0.05 for ts, s in _speed_series(_since(probe, truth, t))), 30.0)
+            resume.append(time.monotonic() - t_start)
+            time.sleep(2.0)
+            assert ctl.proc is not None
+            t_kill = time.monotonic()
+            ctl.proc.send_signal(sig)
+            ctl.proc.wait(10)
+            ctl.stop()
+            time.sleep(1.5)
+            speeds = _speed_series(_since(probe, truth, t_kill))
+            still = next((ts - t_kill for ts, s in speeds if s < 1e-3), float("nan"))
+            bad = [c for c in probe.commands_since(t_start) if not command_ok(c[1], c[2])]
+            stop_s[signal.Signals(sig).name].append(still)
+            # the base's own stop: after a SIGKILL it holds the last command for 0.3 s, then
+            # decelerates (0.2 m/s at 1 m/s^2); a zero Twist (SIGTERM) skips the hold
+            bound = (SIM_HOLD if sig == signal.SIGKILL else 0.0) + SIM_DECEL_S + 0.15
+            ok = moved and sim.alive() and not bad and still <= bound
+            row.record(ok, None if ok else f"{signal.Signals(sig).name}: moved {moved}, "
+                       f"stopped after {still:.3f} s, bad {len(bad)}, sim {sim.alive()}")
+    finally:
+        probe.close()
+        sim.stop()
+    row.measured = {"controller_start_to_robot_moving": _stats(resume),
+                    "robot_still_after_SIGKILL": _stats(stop_s["SIGKILL"]),
+                    "robot_still_after_SIGTERM": _stats(stop_s["SIGTERM"]),
+                    "collisions": len(collisions), "world": args.sim_world}
     return row
+
+
+def _since(probe: ThreadedProbe, items: list[tuple[float, Any]], t0: float) -> list[Any]:
+    with probe.lock:
+        return [x for x in items if x[0] >= t0]
 
 
 FAULTS: dict[str, Callable[[argparse.Namespace, Path], FaultRow]] = {
@@ -436,6 +502,7 @@ def main(argv: Sequence[str] | None = None) -> list[FaultRow]:
     p.add_argument("--repeats", type=int, default=10)
     p.add_argument("--hang", type=float, nargs="*", default=[0.05, 0.5],
                    help="sleep per call of the hung planner [s], one run each")
+    p.add_argument("--sim-world", default="room", help="kachaka_sim world for restart_with_sim")
     p.add_argument("--json", type=Path, default=None)
     p.add_argument("--logdir", type=Path, default=None)
     args = p.parse_args(argv)
