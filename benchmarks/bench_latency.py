@@ -57,6 +57,7 @@ SCENE_B = (0.5, 0.5, 3.0)  # front and right blocked: ROTATE_LEFT
 BASELINE = "baseline-10Hz-timer"
 NODE = "node"
 NODE_DEFAULT = "node, default estimation"
+FLOOR = "rclpy echo (floor)"
 # The Kalman filter's outlier gate believes a sudden increase of distance only on the next scan
 # (docs/estimation.md), so scenes alternating on every scan would never read as clear; without it
 # every other stage (REP 117 readings, self-filter, hysteresis) still runs on every scan.
@@ -253,10 +254,12 @@ def setups(args: argparse.Namespace) -> list[Setup]:
     """The node per planner, the node with default estimation, and the baseline."""
     out = [Setup(NODE, planner, tuple(controller_argv("-p", f"planner:={planner}",
                                                       *NO_KALMAN)))
-           for planner in (args.planners or available_planners())]
+           for planner in (available_planners() if args.planners is None else args.planners)]
     if not args.no_default_estimation:
         out.append(Setup(NODE_DEFAULT, "reactive", tuple(controller_argv()), block_s=0.3,
                          only=-1))
+    if not args.no_floor:
+        out.append(Setup(FLOOR, "none", (sys.executable, "-m", "benchmarks.echo_node")))
     if not args.no_baseline:
         out.append(Setup(BASELINE, "reference policy",
                          (sys.executable, "-m", "benchmarks.baseline_timer_node"),
@@ -280,7 +283,7 @@ def ratios(results: Sequence[Result]) -> list[str]:
              "| baseline p99 / node p99 |", "|---|---|---|---|---|---|"]
     for r in results:
         b = base.get((r.rate_hz, r.rays))
-        if r.controller == BASELINE or b is None:
+        if r.controller in (BASELINE, FLOOR) or b is None:
             continue
         lines.append(f"| {r.controller} | {r.planner} | {r.rate_hz:g} | {r.rays} "
                      f"| {b.p50_ms / r.p50_ms:.0f}x "
@@ -291,13 +294,16 @@ def ratios(results: Sequence[Result]) -> list[str]:
 def parse(argv: Sequence[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--planners", nargs="*", default=None,
-                   help="planners to measure (default: every non-test planner registered)")
+                   help="planners to measure (default: every non-test planner registered; "
+                   "none after the flag: no node run)")
     p.add_argument("--rates", nargs="*", type=float, default=[10.0, 40.0])
     p.add_argument("--rays", nargs="*", type=int, default=[400, 2000])
     p.add_argument("--seconds", type=float, default=30.0, help="measurement per configuration")
     p.add_argument("--baseline-block-s", type=float, default=0.2,
                    help="scene duration for the baseline (>= two of its 0.1 s periods)")
     p.add_argument("--no-baseline", action="store_true")
+    p.add_argument("--no-floor", action="store_true",
+                   help="skip the rclpy echo node (the DDS + rclpy floor)")
     p.add_argument("--no-default-estimation", action="store_true",
                    help="skip the run of the node with its default estimation (Kalman on)")
     p.add_argument("--json", type=Path, default=None, help="write all results here")

@@ -116,6 +116,7 @@ class Row:
     rays: int
     scans: int
     stats: dict[str, dict[str, float]]
+    cpu: dict[str, dict[str, float]]
 
 
 def run(planner: str, rays: int, scans: int, seed: int, rate: float = 40.0) -> Row:
@@ -146,7 +147,9 @@ def run(planner: str, rays: int, scans: int, seed: int, rate: float = 40.0) -> R
              for name, vals in wall.items()}
     stats["total_cpu"] = {k: (v * 1e6 if k != "n" else v)
                           for k, v in percentiles(cpu["total"]).items()}
-    return Row(planner, rays, scans, stats)
+    cpu_stats = {name: {k: (v * 1e6 if k != "n" else v) for k, v in percentiles(vals).items()}
+                 for name, vals in cpu.items()}
+    return Row(planner, rays, scans, stats, cpu_stats)
 
 
 def _cell(s: dict[str, float] | None) -> str:
@@ -166,6 +169,16 @@ def row(r: Row) -> str:
             f"| {_cell(s.get('machine'))} | {_cell(s.get('planner'))} ({n_plan}) "
             f"| {_cell(s.get('filter'))} | {_cell(s.get('other'))} | {_cell(s.get('total'))} "
             f"| {_cell(s.get('total_cpu'))} |")
+
+
+CPU_HEADER = ("| planner | rays | estimation | machine | planner | filter | total on_scan |\n"
+              "|---|---|---|---|---|---|---|")
+
+
+def cpu_row(r: Row) -> str:
+    c = r.cpu
+    return (f"| {r.planner} | {r.rays} | {_cell(c.get('estimation'))} | {_cell(c.get('machine'))} "
+            f"| {_cell(c.get('planner'))} | {_cell(c.get('filter'))} | {_cell(c.get('total'))} |")
 
 
 def main(argv: Sequence[str] | None = None) -> list[Row]:
@@ -189,6 +202,10 @@ def main(argv: Sequence[str] | None = None) -> list[Row]:
             r = run(planner, rays, args.scans, args.seed)
             rows.append(r)
             print(row(r), flush=True)
+    print("\n# CPU time (time.thread_time), p50 / p99 [us]: the same decisions without preemption")
+    print(CPU_HEADER)
+    for r in rows:
+        print(cpu_row(r))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps([r.__dict__ for r in rows], indent=1))

@@ -38,6 +38,7 @@ def test_setups_cover_planners_default_estimation_and_baseline() -> None:
     assert got == [
         ("node", "reactive", 1, None), ("node", "vfh", 1, None),
         ("node, default estimation", "reactive", 12, -1),
+        (bench_latency.FLOOR, "none", 1, None),
         (bench_latency.BASELINE, "reference policy", 8, None),
     ]
 
@@ -46,7 +47,7 @@ def test_setups_cover_planners_default_estimation_and_baseline() -> None:
 def test_smoke_node_and_baseline_every_switch_matched() -> None:
     results = bench_latency.main(
         ["--planners", "reactive", "--rates", "40", "--rays", "400", "--seconds", "1",
-         "--no-default-estimation"]
+         "--no-default-estimation", "--no-floor"]
     )
     by = {r.controller: r for r in results}
     assert set(by) == {"node", bench_latency.BASELINE}
