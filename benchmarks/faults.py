@@ -264,7 +264,9 @@ def fault_planner(args: argparse.Namespace, logdir: Path, kind: str) -> FaultRow
                 rates.append(len(after) / 2.0)
                 _, zero = stop_after(probe, t_last, 1.5 + 2 * hang)
                 zeros.append(zero)
-                ok = proc.alive() and not bad and bool(forward) and np.isfinite(zero)
+                # the watchdog's contract, allowing one planner call in flight when scans stop
+                ok = (proc.alive() and not bad and bool(forward)
+                      and zero <= STOP_DEADLINE + JITTER + hang)
                 row.record(ok, None if ok else f"alive {proc.alive()}, bad {len(bad)}, "
                            f"forward {len(forward)}, zero {zero}")
             with probe.lock:
@@ -288,12 +290,14 @@ def fault_solver(args: argparse.Namespace, logdir: Path) -> FaultRow:
     row = FaultRow("solver_failure")
     from kachaka_lidar_control.parameters import all_specs, controller_groups
 
-    names = {n for n, _ in all_specs(controller_groups())}
-    if "safety.solver_budget" not in names:
+    spec = dict(all_specs(controller_groups())).get("safety.solver_budget")
+    if spec is None:
         row.notes.append("not run: the node declares no safety.solver_budget (safety filter not "
                          "on this branch yet)")
         return row
-    with controller(logdir, "solver", "-p", "safety.solver_budget:=1e-9") as (proc, probe):
+    # the smallest budget the parameter accepts: far below any QP solve (about 0.1 ms)
+    budget = spec.minimum if spec.minimum is not None else 1e-9
+    with controller(logdir, "solver", "-p", f"safety.solver_budget:={budget!r}") as (proc, probe):
         for _ in range(args.repeats):
             t0 = time.monotonic()
             t_last = drive(probe, 1.5, rate=20.0)
@@ -305,7 +309,10 @@ def fault_solver(args: argparse.Namespace, logdir: Path) -> FaultRow:
             row.record(ok, None if ok else f"bad {len(bad)} forward {len(forward)} zero {zero}")
         with probe.lock:
             records = [t for _, t in probe.rec.transitions if '"filter_fallback"' in t]
-    row.measured = {"filter_fallback_records": len(records)}
+    row.measured = {"solver_budget_s": budget, "filter_fallback_records": len(records)}
+    if not records:
+        row.lost, row.survived = row.tried, 0
+        row.notes.append("no filter_fallback record: the fallback was never exercised")
     return row
 
 
