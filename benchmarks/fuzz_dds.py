@@ -8,11 +8,13 @@ Scan phases (bursts of ``--burst`` scans at 1 kHz, with pauses):
 1. ``invalid``: only scans the contract says can never move the robot, from a node that has never
    seen a valid scan: structurally invalid (no readings, more than 100,000 readings, non-finite
    angles, zero/negative/non-finite increment, bad range limits) or without a single valid
-   reading (all NaN, +-inf, 0, negative, below range_min or above range_max). Checked: every
-   command received is exactly zero.
+   reading (NaN, 0, negative, above range_max; not +inf, which REP 117 makes free space, nor
+   -inf / below range_min, which it makes an obstacle). Checked: every command received is
+   exactly zero.
 2. ``mixed``: everything, including scans that may be valid: random values of every field (from a
    pool of NaN, +-inf, +-0, extremes, subnormals and plain numbers), random ray counts including
-   exactly 100,000, intensities and angle_max inconsistent with the ranges. Checked: every command
+   exactly 100,000, intensities and angle_max inconsistent with the ranges, scans of +inf only
+   and of too-close readings only. Checked: every command
    is finite, within 0 <= v <= 0.3 m/s, |w| <= 1.57 rad/s, and only linear.x/angular.z non-zero.
 3. ``after-motion``: the node is driven forward by valid scans, then receives only invalid ones:
    the command must be zero within scan_timeout + one control period (0.6 s) and stay zero.
@@ -27,8 +29,8 @@ node still commands (0.2, 0) on a clear scene.
 How many scans reached the node is read back from its /diagnostics counters (best-effort QoS with
 depth 10 drops some during 1 kHz bursts, which is the QoS the Kachaka's bridge uses).
 
-Full run: ``python -m benchmarks.fuzz_dds --scans 12000 --json bench-output/fuzz.json``
-(about two minutes). Smoke: ``--scans 400 --burst 50``.
+Full run: ``python -m benchmarks.fuzz_dds --json bench-output/fuzz.json`` (16,000 scans,
+about a minute). Smoke: ``--scans 400 --burst 50``.
 """
 
 from __future__ import annotations
@@ -123,8 +125,11 @@ def _bad_range_limits(rng: np.random.Generator) -> LaserScan:
 def _blind(rng: np.random.Generator) -> LaserScan:
     n = int(rng.choice([1, 3, 400, 2000, MAX_RAYS]))
     msg = base_scan(rng, n)
-    lo, hi = msg.range_min, msg.range_max
-    pool = np.array([math.nan, math.inf, -math.inf, 0.0, -0.0, -2.0, lo * 0.5, hi * 1.5, F32_MAX])
+    hi = msg.range_max
+    # Under REP 117 (the default, docs/estimation.md) +inf is a valid reading (free space) and
+    # -inf or 0 < r < range_min an obstacle at range_min: those are measurements, in MIXED
+    # ("all_plus_inf", "too_close"). Invalid: NaN, zero, negative, above range_max.
+    pool = np.array([math.nan, 0.0, -0.0, -2.0, -F32_MAX, hi * 1.5, F32_MAX])
     kind = int(rng.integers(3))
     if kind == 0:  # one kind of invalid reading throughout
         r = np.full(n, pool[int(rng.integers(len(pool)))])
@@ -171,16 +176,29 @@ def _mismatched(rng: np.random.Generator) -> LaserScan:
     return msg
 
 
+def _all_plus_inf(rng: np.random.Generator) -> LaserScan:
+    msg = base_scan(rng, int(rng.choice([3, 400, 2000])))
+    msg.ranges = _f32(np.full(len(msg.ranges), math.inf))
+    return msg
+
+
+def _too_close(rng: np.random.Generator) -> LaserScan:
+    msg = base_scan(rng, int(rng.choice([3, 400, 2000])))
+    n = len(msg.ranges)
+    msg.ranges = _f32(np.where(rng.random(n) < 0.5, -math.inf, msg.range_min * 0.5))
+    return msg
+
+
 def _at_limit(rng: np.random.Generator) -> LaserScan:
     return base_scan(rng, int(rng.choice([MAX_RAYS - 1, MAX_RAYS])), fill=None)
 
 
 MIXED: dict[str, Callable[[np.random.Generator], LaserScan]] = {
     **INVALID, "random_fields": _random_fields, "mismatched_lengths": _mismatched,
-    "at_ray_limit": _at_limit,
+    "at_ray_limit": _at_limit, "all_plus_inf": _all_plus_inf, "too_close": _too_close,
 }
 MIXED_WEIGHTS = {**INVALID_WEIGHTS, "random_fields": 6, "mismatched_lengths": 2,
-                 "at_ray_limit": 0.1}
+                 "at_ray_limit": 0.1, "all_plus_inf": 0.5, "too_close": 0.5}
 
 
 def pick(rng: np.random.Generator, weights: dict[str, float]) -> str:
@@ -201,7 +219,10 @@ def independently_invalid(category: str, msg: LaserScan) -> bool:
     r = np.asarray(msg.ranges, dtype=np.float64)
     with np.errstate(invalid="ignore"):
         ok = np.isfinite(r) & (r != 0.0) & (r >= msg.range_min) & (r <= msg.range_max)
-    return not bool(ok.any())
+    # REP 117: +inf is free space, -inf and 0 < r < range_min are obstacles (measurements)
+    with np.errstate(invalid="ignore"):
+        too_close = np.isneginf(r) | ((r > 0.0) & (r < msg.range_min))
+    return not bool(ok.any() | np.isposinf(r).any() | too_close.any())
 
 
 @dataclass
@@ -550,7 +571,7 @@ def report(r: dict[str, Any]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--scans", type=int, default=12_000)
+    p.add_argument("--scans", type=int, default=16_000)
     p.add_argument("--burst", type=int, default=200, help="scans per 1 kHz burst")
     p.add_argument("--pause", type=float, default=0.15, help="pause between bursts [s]")
     p.add_argument("--repeats", type=int, default=5, help="after-motion repetitions")
