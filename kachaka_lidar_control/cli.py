@@ -12,7 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS: tuple[str, ...] = ("demo",)
+COMMANDS: tuple[str, ...] = ("audit", "demo", "params", "replay")
 
 
 def build_parser() -> argparse.ArgumentParser:

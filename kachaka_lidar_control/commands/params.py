@@ -1,0 +1,212 @@
+"""``kachaka-lidar params``: the ROS 2 parameter file, generated from the config dataclasses.
+
+The config dataclasses (``param(...)`` fields), grouped by
+:func:`kachaka_lidar_control.parameters.controller_groups`, are the one source of truth for the
+node's parameters. This module renders them as a ROS 2 parameter file (``config/params.yaml``:
+every parameter, its default and a comment); a test compares the committed file with it, so the
+file is never hand-synchronised. ``--markdown`` prints the README's table
+(:func:`kachaka_lidar_control.parameters.markdown_table`).
+
+Invariants: floats are always written with a decimal point or exponent (a parameter declared as a
+double refuses an integer from a parameter file); a dotted prefix (``safety.``) becomes one nested
+YAML mapping however many groups share it; the output is deterministic (declaration order).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from kachaka_lidar_control.config import ParamSpec, replace, specs
+from kachaka_lidar_control.parameters import ParamGroup, controller_groups, markdown_table
+
+HEADER = (
+    "# Parameters of the kachaka_lidar_control node, every one at its default.",
+    "# GENERATED from the config dataclasses by `kachaka-lidar params --yaml`: do not edit;",
+    "# copy it and change your copy. Use:",
+    "#   ros2 run kachaka_lidar_control kachaka_lidar_control --ros-args --params-file FILE",
+    "# \"/**\" matches the node under any namespace or name remapping.",
+)
+
+
+def _err(text: str) -> None:
+    """CLI diagnostics (stderr), one line."""
+    sys.stderr.write(text + "\n")
+
+
+def yaml_value(value: Any) -> str:
+    """Render one default as a YAML scalar that a ROS parameter file reads back with its type."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"non-finite default {value!r} cannot be a parameter")
+        text = repr(value)  # shortest text that round-trips exactly, "1.0" keeps its point
+        mantissa, e, exponent = text.partition("e")
+        # YAML 1.1 (PyYAML, and so many tools) reads "1e-07" as a string: it needs the point.
+        return f"{mantissa}.0e{exponent}" if e and "." not in mantissa else text
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a YAML double-quoted scalar
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(yaml_value(v) for v in value) + "]"
+    raise TypeError(f"unsupported parameter type {type(value).__name__}")
+
+
+def _bounds(spec: ParamSpec) -> str:
+    parts = []
+    if spec.minimum is not None or spec.maximum is not None:
+        lo = "" if spec.minimum is None else f"{spec.minimum:.6g}"
+        hi = "" if spec.maximum is None else f"{spec.maximum:.6g}"
+        parts.append(f"range {lo}..{hi}")
+    if spec.choices is not None:
+        parts.append("one of " + "|".join(spec.choices))
+    if spec.read_only:
+        parts.append("read-only")
+    if spec.assumption:
+        parts.append("default assumed")
+    return "; ".join(parts)
+
+
+def _comment(spec: ParamSpec) -> str:
+    bounds = _bounds(spec)
+    return spec.description + (f" ({bounds})" if bounds else "")
+
+
+# A tree of nested prefixes: each node holds its own specs and its children, in first-seen order.
+_Tree = dict[str, Any]
+
+
+def _tree(groups: Sequence[ParamGroup]) -> _Tree:
+    root: _Tree = {"specs": [], "children": {}}
+    for group in groups:
+        node = root
+        for part in [p for p in group.prefix.split(".") if p]:
+            node = node["children"].setdefault(part, {"specs": [], "children": {}})
+        node["specs"].extend(specs(group.config_type))
+    return root
+
+
+def _render(node: _Tree, indent: str, lines: list[str]) -> None:
+    for spec in node["specs"]:
+        lines.append(f"{indent}# {_comment(spec)}")
+        lines.append(f"{indent}{spec.name}: {yaml_value(spec.default)}")
+    for name, child in node["children"].items():
+        lines.append(f"{indent}{name}:")
+        _render(child, indent + "  ", lines)
+
+
+def render_yaml(groups: Sequence[ParamGroup], node_name: str = "/**") -> str:
+    """Render a ROS 2 parameter file with every parameter of ``groups`` at its default.
+
+    Args:
+        groups: the parameter groups (``controller_groups()``).
+        node_name: the node the file configures; the default ``/**`` matches the node under any
+            namespace or name remapping (a namespaced bridge needs no edit of the file).
+
+    Returns:
+        The YAML text, each parameter preceded by a comment (description, range, flags).
+
+    Raises:
+        ValueError: when two groups declare the same parameter.
+    """
+    names = [g.prefix + s.name for g in groups for s in specs(g.config_type)]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"parameters declared twice: {', '.join(twice)}")
+    key = json.dumps(node_name) if node_name.startswith("/") else node_name
+    lines = [*HEADER, f"{key}:", "  ros__parameters:"]
+    _render(_tree(groups), "    ", lines)
+    return "\n".join(lines) + "\n"
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register ``kachaka-lidar params``."""
+    parser = subparsers.add_parser(
+        "params", help="print the parameter file (or the README table), generated from the configs"
+    )
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--yaml", action="store_true", help="the ROS 2 parameter file (default)")
+    what.add_argument("--markdown", action="store_true", help="the README parameter table")
+    parser.add_argument("--write", metavar="FILE", type=Path, help="write the YAML to FILE")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the generated YAML (or Markdown), or write the YAML to ``--write``; 0 on success."""
+    if args.markdown:
+        sys.stdout.write(markdown_table(controller_groups()) + "\n")
+        return 0
+    text = render_yaml(controller_groups())
+    if args.write is not None:
+        try:
+            args.write.write_text(text, encoding="utf-8")
+        except OSError as exc:
+            _err(f"kachaka-lidar params: cannot write {args.write}: {exc}")
+            return 1
+        return 0
+    sys.stdout.write(text)
+    return 0
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _applies(key: str, node_name: str) -> bool:
+    return key in ("/**", node_name, f"/{node_name}") or key.endswith(f"/{node_name}")
+
+
+def load_params_file(
+    path: str | Path, groups: Sequence[ParamGroup], node_name: str = "kachaka_lidar_control"
+) -> tuple[dict[str, Any], list[str]]:
+    """Read a ROS 2 parameter file into the groups' configs, as the node would at start-up.
+
+    Entries under ``/**``, the node's name or any ``.../<node_name>`` apply, in file order.
+
+    Args:
+        path: the YAML parameter file.
+        groups: the parameter groups (``controller_groups()``).
+        node_name: the node's name.
+
+    Returns:
+        ``(configs by group key, names of parameters no group declares)``.
+
+    Raises:
+        OSError: when the file cannot be read.
+        ValueError: when it is not a parameter file; ConfigError (a ValueError) for a value
+            outside its range or of the wrong type.
+    """
+    doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    if not isinstance(doc, Mapping):
+        raise ValueError(f"{path}: not a ROS 2 parameter file (expected node: ros__parameters:)")
+    values: dict[str, Any] = {}
+    for key, section in doc.items():
+        if not isinstance(section, Mapping) or "ros__parameters" not in section:
+            raise ValueError(f"{path}: {key!r} has no ros__parameters")
+        if _applies(str(key), node_name):
+            values.update(_flatten(section["ros__parameters"] or {}))
+    configs: dict[str, Any] = {}
+    used: set[str] = set()
+    for group in groups:
+        mine = {
+            spec.name: values[group.prefix + spec.name]
+            for spec in specs(group.config_type) if group.prefix + spec.name in values
+        }
+        used.update(group.prefix + name for name in mine)
+        configs[group.key] = replace(group.config_type(), mine)
+    return configs, sorted(set(values) - used)
