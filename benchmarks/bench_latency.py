@@ -268,7 +268,7 @@ def setups(args: argparse.Namespace) -> list[Setup]:
 
 
 HEADER = ("| controller | planner | rate [Hz] | rays | samples | lost | p50 [ms] | p99 [ms] "
-          "| max [ms] | p99 FORWARD scans [ms] |\n|---|---|---|---|---|---|---|---|---|---|")
+          "| max [ms] | p99 scene A [ms] |\n|---|---|---|---|---|---|---|---|---|---|")
 
 
 def row(r: Result) -> str:
