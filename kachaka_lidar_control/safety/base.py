@@ -24,9 +24,16 @@ class FilterResult:
     Attributes:
         command: the command to publish [m/s, rad/s].
         source: "qp", "fallback", "clamp" or "stop" (what produced ``command``).
-        intervened: True when ``command`` differs from the nominal beyond the tolerance.
+        intervened: True when ``command`` differs from the nominal beyond the tolerance, and
+            always when the fallback produced it (a fallback is an intervention even when it
+            happens to equal the nominal: the issue counts and audits every one).
         reason: why it intervened or fell back ("" when it did not).
-        constraints: number of active collision constraints considered.
+        constraints: number of collision constraints considered (barrier rows in use).
+        solve_time: wall time [s] the QP took, by the filter's injected clock (0 when none ran).
+        emergency: True when the output brakes harder than the comfort limits (emergency
+            deceleration in the QP, or the fallback stopping faster than comfort allows).
+        detail: the numbers behind ``reason`` (margins, times, scale). ``reason`` itself is a
+            stable text, so an audit trail keyed on it records changes, not every call.
     """
 
     command: Command
@@ -34,6 +41,9 @@ class FilterResult:
     intervened: bool
     reason: str = ""
     constraints: int = 0
+    solve_time: float = 0.0
+    emergency: bool = False
+    detail: str = ""
 
 
 class CommandFilter(Protocol):
