@@ -98,10 +98,29 @@ def timed_registry(watch: Stopwatch) -> PlannerRegistry:
     return out
 
 
-def instrumented(planner: str, watch: Stopwatch) -> Supervisor:
+FILTERS = ("node", "velocity", "velocity-fallback")
+
+
+def make_filter(kind: str) -> Any:
+    """The command filter to inject: None (whatever the supervisor builds by default, as the
+    node does), the casadi ``VelocityFilter``, or the same with the smallest solver budget its
+    parameter accepts, so that every QP overruns and the closed-form fallback answers."""
+    if kind == "node":
+        return None
+    from kachaka_lidar_control.config import specs
+    from kachaka_lidar_control.safety import Limits, VelocityFilter, VelocityFilterConfig
+
+    config = VelocityFilterConfig()
+    if kind == "velocity-fallback":
+        budget = next(s for s in specs(VelocityFilterConfig) if s.name == "solver_budget")
+        config = VelocityFilterConfig(solver_budget=budget.minimum)
+    return VelocityFilter(Limits(), config)
+
+
+def instrumented(planner: str, watch: Stopwatch, filter_kind: str = "node") -> Supervisor:
     """A default supervisor (as the node builds it) with its stages timed."""
     sup = Supervisor(SupervisorConfig(planner=planner),
-                     registry=timed_registry(watch))
+                     registry=timed_registry(watch), command_filter=make_filter(filter_kind))
     sup.estimator = _Timed(sup.estimator, "update", "estimation", watch)  # type: ignore[assignment]
     sup.machine = _Timed(sup.machine, "handle", "machine", watch)  # type: ignore[assignment]
     sup.command_filter = _Timed(sup.command_filter, "apply", "filter", watch)  # type: ignore[assignment]
@@ -117,22 +136,29 @@ class Row:
     scans: int
     stats: dict[str, dict[str, float]]
     cpu: dict[str, dict[str, float]]
+    filter: str = "node"
+    counters: dict[str, int] | None = None
+    out_of_limits: int = 0
 
 
-def run(planner: str, rays: int, scans: int, seed: int, rate: float = 40.0) -> Row:
+def run(planner: str, rays: int, scans: int, seed: int, rate: float = 40.0,
+        filter_kind: str = "node") -> Row:
     """Feed ``scans`` random scans at ``rate`` Hz of simulated time; collect stage times."""
     rng = np.random.default_rng(seed)
     pool = [random_scan(rng, rays) for _ in range(min(scans, 200))]
     watch = Stopwatch()
-    sup = instrumented(planner, watch)
+    sup = instrumented(planner, watch, filter_kind)
+    bad = 0
     wall: dict[str, list[float]] = defaultdict(list)
     cpu: dict[str, list[float]] = defaultdict(list)
     for k in range(scans + 20):
         now = k / rate
         watch.take()
         w0, c0 = time.perf_counter(), time.thread_time()
-        sup.on_scan(pool[k % len(pool)], now)
+        decision = sup.on_scan(pool[k % len(pool)], now)
         w, c = time.perf_counter() - w0, time.thread_time() - c0
+        cmd = decision.command
+        bad += not (cmd.is_finite() and 0.0 <= cmd.linear <= 0.3 and abs(cmd.angular) <= 1.57)
         parts = watch.take()
         if k < 20:  # warm-up: first calls build caches and solvers
             continue
@@ -149,7 +175,8 @@ def run(planner: str, rays: int, scans: int, seed: int, rate: float = 40.0) -> R
                           for k, v in percentiles(cpu["total"]).items()}
     cpu_stats = {name: {k: (v * 1e6 if k != "n" else v) for k, v in percentiles(vals).items()}
                  for name, vals in cpu.items()}
-    return Row(planner, rays, scans, stats, cpu_stats)
+    counters = {k: int(v) for k, v in sup.counters.items() if k.startswith(("filter", "planner"))}
+    return Row(planner, rays, scans, stats, cpu_stats, filter_kind, counters, bad)
 
 
 def _cell(s: dict[str, float] | None) -> str:
@@ -158,26 +185,28 @@ def _cell(s: dict[str, float] | None) -> str:
     return f"{s['p50']:.0f} / {s['p99']:.0f}"
 
 
-HEADER = ("| planner | rays | scans | estimation | machine | planner (scans in FORWARD) | filter "
-          "| other | total on_scan | total CPU |\n|---|---|---|---|---|---|---|---|---|---|")
+HEADER = ("| filter | planner | rays | scans | estimation | machine | planner (scans in FORWARD) "
+          "| filter | other | total on_scan | total CPU | counters |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def row(r: Row) -> str:
     s = r.stats
     n_plan = int(s["planner"]["n"]) if "planner" in s else 0
-    return (f"| {r.planner} | {r.rays} | {r.scans} | {_cell(s.get('estimation'))} "
+    return (f"| {r.filter} | {r.planner} | {r.rays} | {r.scans} | {_cell(s.get('estimation'))} "
             f"| {_cell(s.get('machine'))} | {_cell(s.get('planner'))} ({n_plan}) "
             f"| {_cell(s.get('filter'))} | {_cell(s.get('other'))} | {_cell(s.get('total'))} "
-            f"| {_cell(s.get('total_cpu'))} |")
+            f"| {_cell(s.get('total_cpu'))} | {r.counters} out-of-limits={r.out_of_limits} |")
 
 
-CPU_HEADER = ("| planner | rays | estimation | machine | planner | filter | total on_scan |\n"
-              "|---|---|---|---|---|---|---|")
+CPU_HEADER = ("| filter | planner | rays | estimation | machine | planner | filter "
+              "| total on_scan |\n|---|---|---|---|---|---|---|---|")
 
 
 def cpu_row(r: Row) -> str:
     c = r.cpu
-    return (f"| {r.planner} | {r.rays} | {_cell(c.get('estimation'))} | {_cell(c.get('machine'))} "
+    return (f"| {r.filter} | {r.planner} | {r.rays} | {_cell(c.get('estimation'))} "
+            f"| {_cell(c.get('machine'))} "
             f"| {_cell(c.get('planner'))} | {_cell(c.get('filter'))} | {_cell(c.get('total'))} |")
 
 
@@ -188,6 +217,9 @@ def main(argv: Sequence[str] | None = None) -> list[Row]:
     p.add_argument("--rays", nargs="*", type=int, default=[400, 2000])
     p.add_argument("--scans", type=int, default=2000)
     p.add_argument("--seed", type=int, default=7)
+    p.add_argument("--filters", nargs="*", choices=FILTERS, default=["node"],
+                   help="node: the filter the node builds; velocity: the casadi filter; "
+                   "velocity-fallback: the same with the smallest solver budget (solver failure)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     registry = default_registry()
@@ -197,11 +229,12 @@ def main(argv: Sequence[str] | None = None) -> list[Row]:
     print("# p50 / p99 [us] per decision")
     print(HEADER)
     rows = []
-    for planner in planners:
-        for rays in args.rays:
-            r = run(planner, rays, args.scans, args.seed)
-            rows.append(r)
-            print(row(r), flush=True)
+    for filter_kind in args.filters:
+        for planner in planners:
+            for rays in args.rays:
+                r = run(planner, rays, args.scans, args.seed, filter_kind=filter_kind)
+                rows.append(r)
+                print(row(r), flush=True)
     print("\n# CPU time (time.thread_time), p50 / p99 [us]: the same decisions without preemption")
     print(CPU_HEADER)
     for r in rows:

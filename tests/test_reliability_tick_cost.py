@@ -31,3 +31,14 @@ def test_smoke_every_stage_is_timed() -> None:
     assert 0 < row.stats["planner"]["n"] <= 60  # only scans that reach FORWARD plan
     assert row.stats["total"]["p50"] >= row.stats["estimation"]["p50"]
     assert row.cpu["total"]["n"] == 60
+
+
+def test_smoke_forced_solver_failure_stays_within_limits() -> None:
+    rows = bench_tick_cost.main(["--planners", "reactive", "--rays", "400", "--scans", "40",
+                                 "--filters", "velocity-fallback"])
+    (row,) = rows
+    assert row.filter == "velocity-fallback"
+    assert row.out_of_limits == 0
+    assert row.counters is not None
+    assert row.counters["filter_fallbacks"] > 0
+    assert row.stats["filter"]["n"] == 40
