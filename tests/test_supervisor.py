@@ -241,3 +241,35 @@ def test_default_filter_ramps_to_the_policy_commands_and_stops_at_once_when_stal
     assert turns[-1].linear == pytest.approx(0.0)
     assert turns[-1].angular == pytest.approx(0.5)
     assert sup.on_tick(2.1).command == Command(0.0, 0.0)  # stale: exactly zero, no ramp
+
+
+def _stamped(stamp: float, front: float = 3.0) -> Scan:
+    base = _scan(front, 3, 3)
+    return Scan.from_fields(base.ranges, base.angle_min, base.angle_increment, base.range_min,
+                            base.range_max, stamp)
+
+
+def test_old_scans_received_late_are_not_fresh() -> None:
+    sup = Supervisor(filtering=FilterConfig.reference(), command_filter=BOX)
+    offset = 1000.0  # the sensor's clock is far from ours: only changes of the delay matter
+    for k in range(10):
+        assert sup.on_scan(_stamped(offset + 0.1 * k), 0.1 * k + 0.002).state == "FORWARD"
+    assert sup.on_tick(2.0).state == "STOP"  # silence
+    # a burst of scans acquired during the silence, delivered now (queued, replayed)
+    for k in range(5):
+        late = sup.on_scan(_stamped(offset + 1.0 + 0.02 * k), 2.0 + 0.001 * k)
+        assert late.command == Command(0.0, 0.0)
+    assert sup.counters["scan_rejected.late"] == 5
+    fresh = sup.on_scan(_stamped(offset + 2.1), 2.102)
+    assert fresh.command == Command(0.2, 0.0)
+
+
+def test_a_lasting_clock_offset_change_is_learned_again() -> None:
+    sup = Supervisor(filtering=FilterConfig.reference(), command_filter=BOX)
+    for k in range(60):
+        sup.on_scan(_stamped(100.0 + 0.1 * k), 0.1 * k)
+    moved = [sup.on_scan(_stamped(90.0 + 0.1 * k), 6.0 + 0.1 * k).command for k in range(60)]
+    # the sensor clock jumped back 10 s: its scans look late, so once the last fresh one is older
+    # than scan_timeout the robot stops...
+    assert moved[6] == Command(0.0, 0.0)
+    assert moved[-1] == Command(0.2, 0.0)  # ...until a window of scans makes the offset usual

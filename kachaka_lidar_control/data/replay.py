@@ -18,6 +18,7 @@ are passed on unchanged (the watchdog then reports the scan age as unknown, as o
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass
@@ -121,7 +122,9 @@ def retime(scans: Iterable[ReplayScan], period: float) -> Iterator[ReplayScan]:
     """Re-time scans to arrive every ``period`` seconds from the first one's time.
 
     For logs recorded far slower than a LiDAR runs (a SLAM data set keeps one scan every few
-    seconds): without re-timing the watchdog stops the robot between every two scans.
+    seconds): without re-timing the watchdog stops the robot between every two scans. The stamps
+    move with the arrival times, keeping each scan's recorded delay, so re-timed scans are no
+    later than they were (the supervisor rejects scans that arrive later than usual).
 
     Raises:
         ValueError: for a period that is not a positive finite number.
@@ -131,7 +134,9 @@ def retime(scans: Iterable[ReplayScan], period: float) -> Iterator[ReplayScan]:
     start: float | None = None
     for i, item in enumerate(scans):
         start = item.time if start is None else start
-        yield ReplayScan(item.scan, start + i * period, item.index)
+        arrival = start + i * period
+        stamp = item.scan.stamp + (arrival - item.time) if item.scan.stamp else 0.0
+        yield ReplayScan(dataclasses.replace(item.scan, stamp=stamp), arrival, item.index)
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ from kachaka_lidar_control.supervisor.audit import AuditListener, AuditTrail
 from kachaka_lidar_control.supervisor.config import SupervisorConfig
 from kachaka_lidar_control.supervisor.events import Event, classify
 from kachaka_lidar_control.supervisor.machine import SupervisorMachine
-from kachaka_lidar_control.supervisor.watchdog import Watchdog
+from kachaka_lidar_control.supervisor.watchdog import LatenessMonitor, Watchdog
 from kachaka_lidar_control.types import STOP_COMMAND, Command
 
 _LOG = logging.getLogger(__name__)
@@ -137,6 +137,7 @@ class Supervisor:
         self.audit = audit or AuditTrail()
         self.machine = SupervisorMachine(AuditListener(self.audit))
         self.watchdog = Watchdog(self.config.scan_timeout)
+        self.lateness = LatenessMonitor()
         self.counters: Counter[str] = Counter()
         self.guard_config = guard or GuardConfig()
         self._fallback = self._build("reactive")
@@ -240,7 +241,8 @@ class Supervisor:
     def on_scan(self, scan: Scan, now: float) -> Decision:
         """Decide on a newly received scan.
 
-        An unusable scan is counted by reason and feeds neither the watchdog nor the policy.
+        An unusable scan is counted by reason and feeds neither the watchdog nor the policy; so is a
+        late one (stamped more than ``scan_timeout`` earlier than scans usually are on arrival).
 
         Args:
             scan: the scan, as converted at the edge (any field values).
@@ -250,6 +252,12 @@ class Supervisor:
         if rejection is not None:
             self.counters[f"scan_rejected.{rejection.value}"] += 1
             _LOG.debug("scan rejected: %s", rejection.value)
+            return self._decide(now, replan=False)
+        excess = self.lateness.excess(scan.stamp, now)
+        if excess is not None and excess > self.config.scan_timeout:
+            # received now, but acquired long ago (queued or replayed): not evidence of the present
+            self.counters["scan_rejected.late"] += 1
+            _LOG.debug("scan rejected: %.3f s later than usual", excess)
             return self._decide(now, replan=False)
         try:
             perception = self.estimator.update(scan, self.threshold)
