@@ -36,6 +36,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -252,11 +253,13 @@ class ControllerNode(Node):
         self.cmd_pub.publish(twist_from_command(STOP_COMMAND))
 
     def close(self) -> None:
-        """Close the audit file and detach the logging bridge."""
+        """Close the audit trail (an ``end`` record) and the file; detach the logging bridge."""
         if self._audit_file is not None:
             self.supervisor.audit.emit("end", self._now(), records=self.supervisor.audit.count)
             self._audit_file.close()
             self._audit_file = None
+            # reliable topic: give subscribers the end record before the node goes away
+            self.transitions_pub.wait_for_all_acked(Duration(seconds=0.5))
         logging.getLogger("kachaka_lidar_control").removeHandler(self._bridge)
 
 
