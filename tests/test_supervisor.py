@@ -256,11 +256,11 @@ def test_old_scans_received_late_are_not_fresh() -> None:
         assert sup.on_scan(_stamped(offset + 0.1 * k), 0.1 * k + 0.002).state == "FORWARD"
     assert sup.on_tick(2.0).state == "STOP"  # silence
     # a burst of scans acquired during the silence, delivered now (queued, replayed)
-    for k in range(5):
-        late = sup.on_scan(_stamped(offset + 1.0 + 0.02 * k), 2.0 + 0.001 * k)
+    for k in range(200):  # at 1 kHz, more scans than the robot sees in seconds
+        late = sup.on_scan(_stamped(offset + 0.0 + 0.001 * k), 2.0 + 0.001 * k)
         assert late.command == Command(0.0, 0.0)
-    assert sup.counters["scan_rejected.late"] == 5
-    fresh = sup.on_scan(_stamped(offset + 2.1), 2.102)
+    assert sup.counters["scan_rejected.late"] == 200
+    fresh = sup.on_scan(_stamped(offset + 2.3), 2.302)
     assert fresh.command == Command(0.2, 0.0)
 
 

@@ -56,32 +56,39 @@ class LatenessMonitor:
 
     A scan's transport delay is ``receipt time - stamp``. Between two machines that number includes
     an unknown, roughly constant clock offset, so it is compared with the smallest delay of the
-    last ``window`` scans: the excess is how much later than usual this scan is. A scan queued
-    behind a slow callback, or a burst of old scans replayed after a silence, has a large excess
-    and must not count as fresh even though it has only just been received.
+    recent scans: the excess is how much later than usual this scan is. A scan queued behind a
+    slow callback, or a burst of old scans replayed after a silence, has a large excess and must
+    not count as fresh even though it has only just been received.
+
+    "Recent" means received within ``horizon`` seconds of the newest scan, except that the oldest
+    remembered scans are only forgotten once newer ones cover the whole horizon: after a silence
+    of any length, a burst of old scans is still compared with the delays from before it.
 
     Invariants: a stamp of 0 or a non-finite stamp carries no information (None is returned and
     nothing is recorded); late scans are recorded too, so a lasting change of the clock offset is
-    learned again after ``window`` scans (until then those scans count as late: the robot stops).
+    learned again after ``horizon`` seconds of scans (until then those scans count as late: the
+    robot stops); receipt times going backwards (a clock jump) forget everything.
 
     Attributes:
-        window: number of recent delays the usual delay is taken from.
+        horizon: how long [s] of recent scans the usual delay is taken from.
     """
 
-    window: int = 50
-    _delays: deque[float] = field(default_factory=deque)
+    horizon: float = 5.0
+    _seen: deque[tuple[float, float]] = field(default_factory=deque)
 
     def excess(self, stamp: float, now: float) -> float | None:
         """Record a scan stamped ``stamp`` [s] and received at ``now`` [s]; return its excess
         delay [s] over the usual one (>= 0), or None when the stamp says nothing."""
         if stamp == 0.0 or not math.isfinite(stamp):
             return None
+        if self._seen and now < self._seen[-1][0]:
+            self._seen.clear()
         delay = now - stamp
-        self._delays.append(delay)
-        while len(self._delays) > self.window:
-            self._delays.popleft()
-        return delay - min(self._delays)
+        self._seen.append((now, delay))
+        while len(self._seen) > 1 and now - self._seen[1][0] >= self.horizon:
+            self._seen.popleft()
+        return delay - min(d for _, d in self._seen)
 
     def reset(self) -> None:
         """Forget the recorded delays."""
-        self._delays.clear()
+        self._seen.clear()
