@@ -21,27 +21,21 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import signal
 import sys
-import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import IO, Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
@@ -49,8 +43,8 @@ from kachaka_lidar_control.config import ConfigError
 from kachaka_lidar_control.parameters import NodeConfig, controller_groups
 from kachaka_lidar_control.planners import UnknownPlannerError, default_registry
 from kachaka_lidar_control.ros.conversions import pose_from_msg, scan_from_msg, twist_from_command
-from kachaka_lidar_control.ros.isolation import ensure_isolated_env
 from kachaka_lidar_control.ros.params import ConfigBinder, logger_bridge
+from kachaka_lidar_control.ros.runner import init_process, spin_until_stopped
 from kachaka_lidar_control.safety.config import check_braking_consistency
 from kachaka_lidar_control.supervisor import AuditRecord, AuditTrail, Supervisor
 from kachaka_lidar_control.types import STOP_COMMAND, Command, Pose2D
@@ -265,17 +259,7 @@ class ControllerNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; publish a zero Twist before exiting."""
-    _, claim = ensure_isolated_env()
-    args = list(sys.argv if argv is None else argv)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def _handle(signum: int, frame: FrameType | None) -> None:
-        del signum, frame
-        stop.set()
-
-    signal.signal(signal.SIGINT, _handle)
-    signal.signal(signal.SIGTERM, _handle)
+    _, stop, claim = init_process(argv)
     node = ControllerNode()
     if claim is not None:
         node.get_logger().warning(
@@ -283,23 +267,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             "isolated as on a shared machine. On the robot, export ROS_DOMAIN_ID (the bridge's "
             "domain, 0 by default) before starting, or this node will not see the bridge"
         )
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-    finally:
+
+    def _stop() -> None:
         node.get_logger().info("shutting down: publishing a zero Twist")
         for _ in range(3):
             node.publish_stop()
-            deadline = time.monotonic() + 0.05
-            while time.monotonic() < deadline:
-                time.sleep(0.01)  # not spin_once: a scan or tick callback would publish motion
+            time.sleep(0.05)  # not spin_once: a scan or tick callback would publish motion
         node.close()
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    return spin_until_stopped(node, stop, _stop)
 
 
 if __name__ == "__main__":

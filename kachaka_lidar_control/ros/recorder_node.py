@@ -20,27 +20,21 @@ own unless the caller set them (so a demo passes its own environment).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 from collections.abc import Sequence
-from types import FrameType
 from typing import Any
 
-import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from kachaka_lidar_control.data.recorder import McapRecorder, RecorderError
 from kachaka_lidar_control.parameters import NodeConfig
-from kachaka_lidar_control.ros.isolation import ensure_isolated_env
+from kachaka_lidar_control.ros.runner import init_process, spin_until_stopped
 
 NODE_NAME = "kachaka_recorder"
 TRANSITIONS_TOPIC = "/kachaka_lidar_control/transitions"
@@ -93,35 +87,20 @@ class RecorderNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Record until SIGINT or SIGTERM; 0 on a clean stop, 2 for bad arguments."""
-    ensure_isolated_env()
     args = list(sys.argv if argv is None else argv)
     parser = argparse.ArgumentParser(prog="kachaka_recorder", description=__doc__.split("\n\n")[0])
     parser.add_argument("out", help="the .mcap file to write")
     options = parser.parse_args(remove_ros_args(args)[1:])
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def _handle(signum: int, frame: FrameType | None) -> None:
-        del signum, frame
-        stop.set()
-
-    signal.signal(signal.SIGINT, _handle)
-    signal.signal(signal.SIGTERM, _handle)
+    _, stop, _ = init_process(args)
     recorder = McapRecorder(options.out)
     node = RecorderNode(recorder)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-    finally:
+
+    def _stop() -> None:
         counts = recorder.counts
         recorder.close()
         node.get_logger().info(f"stopped: {sum(counts.values())} messages {dict(counts)}")
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    return spin_until_stopped(node, stop, _stop)
 
 
 if __name__ == "__main__":

@@ -26,12 +26,9 @@ from __future__ import annotations
 
 import json
 import logging
-import signal
 import sys
-import threading
 from collections.abc import Sequence
 from pathlib import Path
-from types import FrameType
 from typing import IO
 
 import numpy as np
@@ -39,17 +36,15 @@ import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from kachaka_lidar_control.ros.conversions import command_from_twist
-from kachaka_lidar_control.ros.isolation import ensure_isolated_env
 from kachaka_lidar_control.ros.params import ConfigBinder, logger_bridge
+from kachaka_lidar_control.ros.runner import init_process, spin_until_stopped
 from kachaka_lidar_control.ros.sim_conversions import odometry_msg, pose_stamped_msg, scan_to_msg
 from kachaka_lidar_control.sim.node_config import SimNodeConfig, sim_groups
 from kachaka_lidar_control.sim.simulator import Simulator
@@ -199,37 +194,21 @@ class SimNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the simulator node until SIGINT or SIGTERM."""
-    ensure_isolated_env()
-    args = list(sys.argv if argv is None else argv)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def _handle(signum: int, frame: FrameType | None) -> None:
-        del signum, frame
-        stop.set()
-
-    signal.signal(signal.SIGINT, _handle)
-    signal.signal(signal.SIGTERM, _handle)
+    _, stop, _ = init_process(argv)
     try:
         node = SimNode()
     except WorldError as exc:
         rclpy.logging.get_logger(NODE_NAME).error(f"cannot start: {exc}")
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-    finally:
+
+    def _stop() -> None:
         node.get_logger().info(
             f"shutting down after {node.sim.time:.1f} s: distance {node.sim.distance:.2f} m, "
             f"{len(node.sim.collisions)} collision(s)")
         node.close()
-        executor.remove_node(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    return spin_until_stopped(node, stop, _stop)
 
 
 if __name__ == "__main__":
