@@ -24,7 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from kachaka_lidar_control.config import replace, specs
+from kachaka_lidar_control.config import Validated, param, replace, specs
 from kachaka_lidar_control.estimation.sectors import SectorDistances
 from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, STOP_COMMAND, Command, Footprint
 
@@ -74,6 +74,25 @@ class MotionBounds:
     max_angular_accel: float = 3.0
     period: float = 0.1
     footprint: Footprint = KACHAKA_FOOTPRINT
+
+
+@dataclass(frozen=True)
+class GuardedPlannerConfig(Validated):
+    """What every advanced planner's settings start with: its time budget and its guard."""
+
+    budget: float = param(
+        0.02, "wall time allowed per planning call [s]; an overrun falls back to reactive",
+        unit="s", minimum=0.001, maximum=0.1,
+    )
+    guard_distance: float = param(
+        0.2, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
+        unit="m", minimum=0.1, maximum=3.0,
+    )
+    guard_buffer: float = param(
+        0.05, "room [m] kept before the guard: the planner slows so that it can stop (after one "
+        "control period of latency) this far before the front sector reaches guard_distance",
+        unit="m", minimum=0.0, maximum=1.0,
+    )
 
 
 @runtime_checkable

@@ -31,30 +31,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from kachaka_lidar_control.config import Validated, param
+from kachaka_lidar_control.config import param
 from kachaka_lidar_control.planners import geometry as geo
-from kachaka_lidar_control.planners.base import MotionBounds, Observation, PlannerEntry
+from kachaka_lidar_control.planners.base import (
+    GuardedPlannerConfig,
+    MotionBounds,
+    Observation,
+    PlannerEntry,
+)
 from kachaka_lidar_control.types import STOP_COMMAND, Command
 
 FloatArray = geo.FloatArray
 
 
 @dataclass(frozen=True)
-class DWAConfig(Validated):
+class DWAConfig(GuardedPlannerConfig):
     """Settings of the dynamic window planner (ROS parameters ``dwa.*``)."""
 
     budget: float = param(
         0.03, "wall time allowed per planning call [s]; an overrun falls back to reactive",
         unit="s", minimum=0.001, maximum=0.1,
-    )
-    guard_distance: float = param(
-        0.2, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
-        unit="m", minimum=0.1, maximum=3.0,
-    )
-    guard_buffer: float = param(
-        0.05, "room [m] kept before the guard: the planner slows so that it can stop (after one "
-        "control period of latency) this far before the front sector reaches guard_distance",
-        unit="m", minimum=0.0, maximum=1.0,
     )
     linear_samples: int = param(7, "samples of v across the dynamic window", minimum=2,
                                 maximum=50)

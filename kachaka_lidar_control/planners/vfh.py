@@ -27,31 +27,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from kachaka_lidar_control.config import ConfigError, Validated, param
+from kachaka_lidar_control.config import ConfigError, param
 from kachaka_lidar_control.planners import geometry as geo
-from kachaka_lidar_control.planners.base import MotionBounds, Observation, PlannerEntry
+from kachaka_lidar_control.planners.base import (
+    GuardedPlannerConfig,
+    MotionBounds,
+    Observation,
+    PlannerEntry,
+)
 from kachaka_lidar_control.types import STOP_COMMAND, Command
 
 FloatArray = geo.FloatArray
 
 
 @dataclass(frozen=True)
-class VFHConfig(Validated):
+class VFHConfig(GuardedPlannerConfig):
     """Settings of the VFH+ planner (ROS parameters ``vfh.*``)."""
 
-    budget: float = param(
-        0.02, "wall time allowed per planning call [s]; an overrun falls back to reactive",
-        unit="s", minimum=0.001, maximum=0.1,
-    )
-    guard_distance: float = param(
-        0.2, "supervisor front threshold [m] while this planner drives (replaces `threshold`)",
-        unit="m", minimum=0.1, maximum=3.0,
-    )
-    guard_buffer: float = param(
-        0.05, "room [m] kept before the guard: the planner slows so that it can stop (after one "
-        "control period of latency) this far before the front sector reaches guard_distance",
-        unit="m", minimum=0.0, maximum=1.0,
-    )
     bins: int = param(72, "number of polar histogram sectors over 360 degrees", minimum=16,
                       maximum=720)
     window_radius: float = param(
