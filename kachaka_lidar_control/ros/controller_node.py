@@ -84,7 +84,8 @@ class ControllerNode(Node):
             self.binder.reset_group("limits", str(exc))
         node_cfg: NodeConfig = cfg["node"]
         self._audit_file: IO[str] | None = None
-        trail = AuditTrail([self._log_record])
+        self._deferred: list[AuditRecord] | None = None
+        trail = AuditTrail([self._on_record])
         self.supervisor = Supervisor(
             cfg["supervisor"],
             geometry=cfg["geometry"],
@@ -102,7 +103,6 @@ class ControllerNode(Node):
             path = Path(node_cfg.audit_log)
             path.parent.mkdir(parents=True, exist_ok=True)
             self._audit_file = path.open("a", encoding="utf-8")
-        trail.add_sink(self._publish_record)
         self.create_subscription(LaserScan, node_cfg.scan_topic, self._on_scan, SCAN_QOS)
         self.create_subscription(Odometry, node_cfg.odom_topic, self._on_odom, SCAN_QOS)
         self.create_subscription(PoseStamped, node_cfg.goal_topic, self._on_goal, 10)
@@ -185,7 +185,12 @@ class ControllerNode(Node):
         self._publish(lambda now: self.supervisor.on_tick(now).command)
 
     def _publish(self, decide: Callable[[float], Command]) -> None:
-        """Publish the decision, or a stop if deciding failed: no exception leaves a callback."""
+        """Publish the decision, or a stop if deciding failed: no exception leaves a callback.
+
+        Audit records made while deciding are written after the command is published: the
+        explanation may wait a few hundred microseconds, the robot should not.
+        """
+        self._deferred = []
         try:
             command = decide(self._now())
         except Exception:
@@ -195,6 +200,9 @@ class ControllerNode(Node):
             )
             command = STOP_COMMAND
         self.cmd_pub.publish(twist_from_command(command))
+        deferred, self._deferred = self._deferred, None
+        for record in deferred:
+            self._write_record(record)
 
     def _on_odom(self, msg: Odometry) -> None:
         self._pose = pose_from_msg(msg.pose.pose)
@@ -218,10 +226,15 @@ class ControllerNode(Node):
 
     # -- audit and diagnostics -------------------------------------------------------------------
 
-    def _log_record(self, record: AuditRecord) -> None:
-        self.get_logger().info(record.log_line())
+    def _on_record(self, record: AuditRecord) -> None:
+        if self._deferred is not None:
+            self._deferred.append(record)
+        else:
+            self._write_record(record)
 
-    def _publish_record(self, record: AuditRecord) -> None:
+    def _write_record(self, record: AuditRecord) -> None:
+        """One INFO line, the JSON on ~/transitions, and a line in the audit file."""
+        self.get_logger().info(record.log_line())
         line = record.to_json()
         self.transitions_pub.publish(String(data=line))
         if self._audit_file is not None:
