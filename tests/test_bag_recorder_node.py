@@ -52,7 +52,9 @@ def test_recorder_writes_what_the_graph_carries(context: Context, tmp_path: Path
         odom = Odometry()
         odom.header.frame_id = "odom"
         odom.pose.pose.position.x = 1.25
-        for _ in range(5):
+        # best effort: the publisher may see a match before the recorder's side is ready, so
+        # send for half a second rather than five times
+        for _ in range(25):
             odom_pub.publish(odom)
             probe.spin(0.02)
         probe.stream(make_scan(3.0, 3.0, 3.0), seconds=0.6)   # STOP -> FORWARD
