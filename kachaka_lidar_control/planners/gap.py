@@ -226,18 +226,8 @@ class GapPlanner:
         points = geo.finite_points(observation.points)
         aim, room = self.choose(observation, points)
         self._previous, self._previous_stamp = aim, observation.stamp
-        command = geo.direction_command(
-            aim, room, self.bounds, speed=cfg.speed, heading_gain=cfg.heading_gain,
-            stop_distance=cfg.stop_distance, slow_distance=cfg.slow_distance,
-        )
-        cap = geo.guard_speed_cap(observation.sectors.front, self.guard_distance,
-                                  cfg.guard_buffer, self.bounds.max_linear_accel,
-                                  self.bounds.period)
-        command = geo.cap_speed(command, cap)
-        if cfg.check_horizon > 0.0:
-            command = geo.safe_command(command, points, self.bounds, margin=cfg.check_margin,
-                                       horizon=cfg.check_horizon)
-        return geo.cap_speed(command, cap)
+        return geo.steer(aim, room, observation, points, self.bounds, cfg,
+                         self.guard_distance)
 
 
 def _make(config: GapConfig, bounds: MotionBounds) -> GapPlanner:

@@ -13,6 +13,7 @@ Invariants:
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -270,3 +271,48 @@ def safe_command(
     cost = np.where(ok, cost, np.inf)
     best = int(np.argmin(cost))
     return Command(float(v[best]), float(w[best]))
+
+
+
+class SteeringSettings(Protocol):
+    """The config fields VFH+ and follow-the-gap share for turning a direction into a command."""
+
+    @property
+    def speed(self) -> float: ...
+
+    @property
+    def heading_gain(self) -> float: ...
+
+    @property
+    def stop_distance(self) -> float: ...
+
+    @property
+    def slow_distance(self) -> float: ...
+
+    @property
+    def guard_buffer(self) -> float: ...
+
+    @property
+    def check_margin(self) -> float: ...
+
+    @property
+    def check_horizon(self) -> float: ...
+
+
+def steer(
+    direction: float, room: float, observation: Observation, points: FloatArray,
+    bounds: MotionBounds, cfg: SteeringSettings, guard_distance: float | None,
+) -> Command:
+    """The direction planners' last step: a command towards ``direction`` [rad] with ``room`` [m]
+    of free travel, slowed so that the supervisor's guard never trips, checked along its arc."""
+    command = direction_command(
+        direction, room, bounds, speed=cfg.speed, heading_gain=cfg.heading_gain,
+        stop_distance=cfg.stop_distance, slow_distance=cfg.slow_distance,
+    )
+    cap = guard_speed_cap(observation.sectors.front, guard_distance, cfg.guard_buffer,
+                          bounds.max_linear_accel, bounds.period)
+    command = cap_speed(command, cap)
+    if cfg.check_horizon > 0.0:
+        command = safe_command(command, points, bounds, margin=cfg.check_margin,
+                               horizon=cfg.check_horizon)
+    return cap_speed(command, cap)

@@ -264,18 +264,8 @@ class VFHPlanner:
             points, np.asarray([direction]), self.enlargement, cfg.slow_distance
         )
         room = float(ahead[0]) if found else 0.0
-        command = geo.direction_command(
-            direction, room, self.bounds, speed=cfg.speed, heading_gain=cfg.heading_gain,
-            stop_distance=cfg.stop_distance, slow_distance=cfg.slow_distance,
-        )
-        cap = geo.guard_speed_cap(observation.sectors.front, self.guard_distance,
-                                  cfg.guard_buffer, self.bounds.max_linear_accel,
-                                  self.bounds.period)
-        command = geo.cap_speed(command, cap)
-        if cfg.check_horizon > 0.0:
-            command = geo.safe_command(command, points, self.bounds, margin=cfg.check_margin,
-                                       horizon=cfg.check_horizon)
-        return geo.cap_speed(command, cap)
+        return geo.steer(direction, room, observation, points, self.bounds, cfg,
+                         self.guard_distance)
 
 
 def _make(config: VFHConfig, bounds: MotionBounds) -> VFHPlanner:
