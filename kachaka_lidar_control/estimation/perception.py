@@ -35,8 +35,9 @@ from kachaka_lidar_control.estimation.readings import (
     GeometryKey,
     RayGeometry,
     Readings,
-    both_readings,
     geometry_key,
+    interpret_scan,
+    self_filter_box,
 )
 from kachaka_lidar_control.estimation.scan import Scan, validate_scan
 from kachaka_lidar_control.estimation.sectors import SectorDistances
@@ -163,6 +164,7 @@ class _Processor:
         self.geometry = geometry
         self.filtering = filtering
         self.footprint = footprint
+        self._box = self_filter_box(footprint, filtering.self_filter_margin)
         # The Kachaka's ray count changes from scan to scan, among a few values: keep the
         # geometries of the last few, least recently used dropped first.
         self._rays: OrderedDict[GeometryKey, RayGeometry] = OrderedDict()
@@ -184,12 +186,10 @@ class _Processor:
 
     def read(self, scan: Scan) -> tuple[Readings, Readings, npt.NDArray[np.float64], int, int]:
         """Reference readings, active readings, points, self-filtered and too-close counts."""
-        ref, rep = both_readings(
-            scan.ranges, scan.range_min, scan.range_max, self.rays(scan), self.footprint,
-            self.filtering.self_filter_margin,
+        ref, rep, points, n_self, n_close = interpret_scan(
+            scan.ranges, scan.range_min, scan.range_max, self.rays(scan), self._box
         )
-        active = rep.readings if self.filtering.enabled else ref
-        return ref, active, rep.points, rep.self_filtered, rep.too_close
+        return ref, rep if self.filtering.enabled else ref, points, n_self, n_close
 
 
 def _classes(
@@ -304,12 +304,13 @@ class Estimator:
         cfg = self.filtering
         counts = SectorCounts(*active.counts)
         measured = _distances(active.minima)
-        usable = np.array(active.counts) >= self.geometry.min_valid_rays
         speeds = SectorSpeeds()
         gated = (False, False, False)
         sectors = measured
         if cfg.enabled and cfg.kalman:
-            step = self._filter.step(np.array(active.minima), usable, scan.stamp)
+            min_valid = self.geometry.min_valid_rays
+            usable = [n >= min_valid for n in active.counts]
+            step = self._filter.step(active.minima, usable, scan.stamp)
             sectors = _distances(step.reported)
             speeds = SectorSpeeds(*step.closing_speed)
             gated = step.gated

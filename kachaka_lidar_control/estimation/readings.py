@@ -1,4 +1,4 @@
-"""Per-ray interpretation of a validated scan, vectorised: sector minima, counts, obstacle points.
+"""Per-ray interpretation of a validated scan: sector minima, counts, obstacle points.
 
 Two interpretations of a reading ``r`` (see docs/estimation.md for the reasons):
 
@@ -24,17 +24,16 @@ Invariants: nothing here raises for any float content of ``ranges``; every secto
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from kachaka_lidar_control.estimation.kernel import interpret
 from kachaka_lidar_control.estimation.sectors import ray_bearings, sector_masks
 from kachaka_lidar_control.types import Footprint
 
 FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.intp]
 
 GeometryKey = tuple[int, float, float, float, float, float]
@@ -103,26 +102,6 @@ class Readings:
     counts: tuple[int, int, int]
 
 
-def _summarise(values: FloatArray, valid: BoolArray, bounds: tuple[int, int, int, int],
-               start: float) -> Readings:
-    """Per-sector minimum of grouped ``values`` (``start`` where not valid) and valid count."""
-    a, b, c = bounds[1], bounds[2], bounds[3]
-    if 0 < a < b < c == values.size:
-        # The usual case, every sector non-empty: one reduction call per quantity.
-        idx = np.array((0, a, b))
-        m = np.minimum.reduceat(values, idx).tolist()
-        n = np.add.reduceat(valid, idx, dtype=np.intp).tolist()
-        return Readings((m[0], m[1], m[2]), (n[0], n[1], n[2]))
-    mins = [start, start, start]
-    counts = [0, 0, 0]
-    for k in range(3):
-        lo, hi = bounds[k], bounds[k + 1]
-        if hi > lo:
-            mins[k] = float(values[lo:hi].min())
-            counts[k] = int(np.count_nonzero(valid[lo:hi]))
-    return Readings((mins[0], mins[1], mins[2]), (counts[0], counts[1], counts[2]))
-
-
 def reference_readings(
     ranges: FloatArray, range_min: float, range_max: float, geometry: RayGeometry
 ) -> Readings:
@@ -131,18 +110,8 @@ def reference_readings(
     A reading counts as valid when the reference keeps it and it is either within ``range_max``
     or ``+inf`` (REP 117's "nothing within range": a real observation of free space).
     """
-    return _reference(ranges[geometry.order], range_min, range_max, geometry.bounds)
-
-
-def _reference(
-    r: FloatArray, range_min: float, range_max: float, bounds: tuple[int, int, int, int]
-) -> Readings:
-    # (Comparisons with NaN are False and raise no floating-point warning.)
-    kept = ~((r == 0.0) | (r < range_min))
-    # Only readings strictly below the start can lower a minimum: NaN compares false.
-    values = np.where(kept & (r < range_max), r, range_max)
-    valid = kept & ((r <= range_max) | (r == math.inf))
-    return _summarise(values, valid, bounds, range_max)
+    # The self-filter box does not matter to the reference readings.
+    return interpret_scan(ranges, range_min, range_max, geometry, (0.0, 0.0, 0.0))[0]
 
 
 @dataclass(frozen=True)
@@ -185,53 +154,47 @@ def rep117_readings(
         Sector minima and counts, obstacle points, and how many readings were self-filtered or
         too close.
     """
-    return _rep117(ranges[geometry.order], range_min, range_max, geometry, footprint, margin)
+    return both_readings(ranges, range_min, range_max, geometry, footprint, margin)[1]
 
 
-def _rep117(
-    r: FloatArray, range_min: float, range_max: float, geometry: RayGeometry,
-    footprint: Footprint, margin: float,
-) -> Rep117:
-    # No floating-point warning can arise: comparisons with NaN are False, and d is NaN or in
-    # [range_min, range_max], so the products below never meet inf * 0.
-    measured = (r >= range_min) & (r <= range_max)
-    if range_min <= 0.0:
-        measured &= r != 0.0
-        too_close = r == -math.inf
-    else:
-        too_close = (r < range_min) & ((r > 0.0) | (r == -math.inf))
-    obstacle = measured | too_close
-    # Too-close readings land on range_min; other non-obstacle values are never used.
-    d = np.minimum(np.maximum(r, range_min), range_max)
-    x = d * geometry.cos
-    x += geometry.key[5]
-    y = d * geometry.sin
-    body = (
-        (x >= footprint.x_back - margin)
-        & (x <= footprint.x_front)
-        & (np.abs(y) <= footprint.half_width + margin)
+def self_filter_box(footprint: Footprint, margin: float) -> tuple[float, float, float]:
+    """``(x_back, x_front, half_width)`` [m]: the footprint grown by ``margin`` at the back and
+    the sides, never ahead of its front edge (the robot's path is not its body)."""
+    return (footprint.x_back - margin, footprint.x_front, footprint.half_width + margin)
+
+
+def interpret_scan(
+    ranges: FloatArray, range_min: float, range_max: float, geometry: RayGeometry,
+    box: tuple[float, float, float],
+) -> tuple[Readings, Readings, FloatArray, int, int]:
+    """Both interpretations in one pass over the rays (:mod:`.kernel`).
+
+    Args:
+        ranges: the readings [m] of a validated scan, any float content.
+        range_min: the scan's ``range_min`` [m].
+        range_max: the scan's ``range_max`` [m].
+        geometry: the rays' geometry (from :meth:`RayGeometry.build`).
+        box: the self-filter box ``(x_back, x_front, half_width)`` [m] (:func:`self_filter_box`).
+
+    Returns:
+        Reference readings, REP 117 readings, obstacle points, self-filtered and too-close counts.
+    """
+    (rf, rr, rl, nf, nr, nl, pf, pr, pl, mf, mr, ml, points, n_body, n_close) = interpret(
+        ranges, geometry.order, geometry.cos, geometry.sin, geometry.bounds, range_min,
+        range_max, geometry.key[5], box,
     )
-    body &= obstacle
-    kept_obstacle = obstacle ^ body
-    valid = kept_obstacle | (r == math.inf)
-    values = np.where(kept_obstacle, d, range_max)
-    readings = _summarise(values, valid, geometry.bounds, range_max)
-    n_points = int(np.count_nonzero(kept_obstacle))
-    points = np.empty((n_points, 2))
-    points[:, 0] = x[kept_obstacle]
-    points[:, 1] = y[kept_obstacle]
-    n_body = int(np.count_nonzero(body))
-    n_too_close = int(np.count_nonzero(too_close)) - int(np.count_nonzero(too_close & body))
-    return Rep117(readings, points, n_body, n_too_close)
+    return (
+        Readings((rf, rr, rl), (nf, nr, nl)), Readings((pf, pr, pl), (mf, mr, ml)), points,
+        n_body, n_close,
+    )
 
 
 def both_readings(
     ranges: FloatArray, range_min: float, range_max: float, geometry: RayGeometry,
     footprint: Footprint, margin: float,
 ) -> tuple[Readings, Rep117]:
-    """:func:`reference_readings` and :func:`rep117_readings` with one gather of the readings."""
-    r = ranges[geometry.order]
-    return (
-        _reference(r, range_min, range_max, geometry.bounds),
-        _rep117(r, range_min, range_max, geometry, footprint, margin),
+    """:func:`reference_readings` and :func:`rep117_readings` in one pass over the rays."""
+    ref, rep, points, n_body, n_close = interpret_scan(
+        ranges, range_min, range_max, geometry, self_filter_box(footprint, margin)
     )
+    return ref, Rep117(rep, points, n_body, n_close)
