@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,6 @@ from kachaka_lidar_control.estimation.config import FilterConfig
 _LOG = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 
 SECTORS = 3
 # Initial standard deviation of a sector's rate of change [m/s]: the robot's full-scale speed
@@ -87,6 +87,8 @@ class SectorFilter:
         self._v = self._d + 1  # and of their rates of change
         self._f = np.eye(2 * SECTORS)
         self._q = np.zeros((2 * SECTORS, 2 * SECTORS))
+        # H with the rows of the sectors not fused this scan zeroed, per fusion pattern.
+        self._masked_h: dict[tuple[bool, bool, bool], FloatArray] = {}
         self._dt: float | None = None
         self.reset()
 
@@ -135,12 +137,12 @@ class SectorFilter:
         self._started[i] = True
         self._outliers[i] = 0
 
-    def step(self, measured: FloatArray, usable: BoolArray, stamp: float) -> FilterStep:
+    def step(self, measured: Sequence[float], usable: Sequence[bool], stamp: float) -> FilterStep:
         """Fuse one scan's measured sector minima.
 
         Args:
-            measured: ``(3,)`` measured sector distances [m] (front, right, left).
-            usable: ``(3,)`` whether each sector had enough valid readings to be measured.
+            measured: measured sector distances [m] (front, right, left).
+            usable: whether each sector had enough valid readings to be measured.
             stamp: the scan's time [s].
 
         Returns:
@@ -153,45 +155,50 @@ class SectorFilter:
         else:
             self._predict(dt)
         cfg = self.config
-        x, p = self._kf.x, self._kf.P
-        fuse = np.zeros(SECTORS, dtype=bool)
-        gated = [False] * SECTORS
+        noise_var = cfg.noise**2
+        gate_var = cfg.gate**2
+        # The prior's distances and their variances, as Python floats (same IEEE arithmetic).
+        prior = self._kf.x[::2, 0].tolist()
+        prior_var = self._kf.P.diagonal()[::2].tolist()
+        z = [float(m) for m in measured]
+        fuse = [False, False, False]
+        gated = [False, False, False]
         for i in range(SECTORS):
             if not usable[i]:
                 continue
-            z = float(measured[i])
             if not self._started[i]:
-                self._start(i, z)
+                self._start(i, z[i])
                 continue
-            innovation = z - x[2 * i, 0]
-            variance = p[2 * i, 2 * i] + cfg.noise**2
-            if innovation * innovation <= cfg.gate**2 * variance:
+            innovation = z[i] - prior[i]
+            if innovation * innovation <= gate_var * (prior_var[i] + noise_var):
                 fuse[i] = True
                 self._outliers[i] = 0
                 continue
             self._outliers[i] += 1
             if self._outliers[i] >= cfg.gate_persistence:
-                self._start(i, z)
+                self._start(i, z[i])
             else:
                 gated[i] = True
-        if fuse.any():
-            h = self._h * fuse[:, None]
-            self._kf.update(np.where(fuse, measured, 0.0).reshape(SECTORS, 1), H=h)
-        return self._report(measured, usable, gated)
+        if fuse[0] or fuse[1] or fuse[2]:
+            key = (fuse[0], fuse[1], fuse[2])
+            h = self._masked_h.get(key)
+            if h is None:
+                h = self._masked_h[key] = self._h * np.array(key, dtype=np.float64)[:, None]
+            column = np.array([[z[0] if fuse[0] else 0.0], [z[1] if fuse[1] else 0.0],
+                               [z[2] if fuse[2] else 0.0]])
+            self._kf.update(column, H=h)
+        return self._report(z, usable, gated)
 
-    def _report(
-        self, measured: FloatArray, usable: BoolArray, gated: list[bool]
-    ) -> FilterStep:
-        x = self._kf.x[:, 0]
+    def _report(self, z: list[float], usable: Sequence[bool], gated: list[bool]) -> FilterStep:
+        x = self._kf.x[:, 0].tolist()
         noise = self.config.noise
-        reported, estimate, speed = [], [], []
-        for i in range(SECTORS):
-            z = float(measured[i])
-            est = float(x[2 * i]) if self._started[i] else z
-            rep = min(est, z + noise) if usable[i] else est
-            reported.append(max(rep, 0.0))
-            estimate.append(est)
-            speed.append(0.0 - float(x[2 * i + 1]) if self._started[i] else 0.0)
+        started = self._started
+        estimate = [x[2 * i] if started[i] else z[i] for i in range(SECTORS)]
+        reported = [
+            max(min(estimate[i], z[i] + noise) if usable[i] else estimate[i], 0.0)
+            for i in range(SECTORS)
+        ]
+        speed = [0.0 - x[2 * i + 1] if started[i] else 0.0 for i in range(SECTORS)]
         return FilterStep(
             (reported[0], reported[1], reported[2]),
             (estimate[0], estimate[1], estimate[2]),

@@ -119,6 +119,8 @@ def _check_types(scan: Scan) -> bool:
     if scan.malformed or not isinstance(r, np.ndarray) or r.ndim != 1 or r.dtype != np.float64:
         return False
     scalars = (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max, scan.stamp)
+    if all(type(v) is float for v in scalars):  # what Scan.from_fields builds: the fast path
+        return True
     return all(
         isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in scalars
     )
