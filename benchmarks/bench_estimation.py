@@ -1,10 +1,11 @@
-"""Per-scan estimation time: the vectorised estimator against a per-ray Python loop.
+"""Per-scan estimation time: the estimator against a per-ray Python loop.
 
-The loop (:class:`LoopEstimator`) interprets every ray in plain Python — the reference minima and
-counts, REP 117 readings, the self-filter, the sector minima and counts and the obstacle points —
-and then runs the very same per-scan stage (Kalman filter, hysteresis, classification) as
-:class:`Estimator`; every timed scan's output is checked equal (points to 1e-9 m, everything else
-exactly) before any time is reported.
+The estimator's per-ray stage is one compiled pass (numba, ``estimation/kernel.py``). The loop
+(:class:`LoopEstimator`), written independently of it, interprets every ray in plain Python (the
+reference minima and counts, REP 117 readings, the self-filter, the sector minima and counts and
+the obstacle points) and then runs the very same per-scan stage (Kalman filter, hysteresis,
+classification) as :class:`Estimator`; every timed scan's output is checked equal (points to
+1e-9 m, everything else exactly) before any time is reported.
 
 Also measured: the per-ray stage alone, the filter step alone, one 6-state filterpy filter against
 three 2-state ones, and scans whose ray count changes every scan (no geometry cache hit).
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
+import os
 import platform
 import statistics
 import sys
@@ -31,6 +33,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import filterpy
+import numba
 import numpy as np
 import numpy.typing as npt
 from filterpy.common import Q_discrete_white_noise
@@ -175,7 +179,7 @@ def bench_size(n: int, rng: np.random.Generator, budget: float, vary: str) -> di
     for s in scans:  # same output on every scan, with the filter state evolving alike
         a, b = fast.update(s, 1.0), loop.update(s, 1.0)
         if not same_output(a, b):
-            raise AssertionError(f"vectorised and loop outputs differ at n={n}: {a} != {b}")
+            raise AssertionError(f"estimator and loop outputs differ at n={n}: {a} != {b}")
     nxt_fast, nxt_loop, nxt_read = cycling(scans), cycling(scans), cycling(scans)
     t_fast = median_us(per_call(lambda: fast.update(nxt_fast(), 1.0), budget))
     t_loop = median_us(per_call(lambda: loop.update(nxt_loop(), 1.0), budget))
@@ -246,6 +250,17 @@ def chattering(seeds: tuple[int, ...] = (7, 11)) -> None:
         print(f"| {name} | " + " | ".join(str(c) for c in counts) + " |")
 
 
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo ("unknown CPU" elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small smoke run")
@@ -260,8 +275,10 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(args.seed)
     sizes = (400,) if args.quick else SIZES
     budget = 0.05 if args.quick else args.budget
-    print(f"# {platform.machine()}, Python {platform.python_version()}, numpy {np.__version__}, "
-          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    print(f"# {platform.machine()} ({cpu_model()}, {os.cpu_count()} cores), Python "
+          f"{platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}, "
+          f"filterpy {filterpy.__version__}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+          f"load average {os.getloadavg()[0]:.2f}")
     titles = {"fixed": "one scan geometry",
               "cycle": "ray count cycling over 7 values (geometry cache hits)",
               "new": "new geometry every scan (geometry cache misses)"}
