@@ -63,3 +63,15 @@ def test_compiled_per_ray_stage_equals_the_python_loop(
 def test_benchmark_quick_run(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--quick"]) == 0
     assert "| 400 |" in capsys.readouterr().out
+
+
+def test_the_kernel_compiles_without_a_cache_location(caplog: pytest.LogCaptureFixture) -> None:
+    """A function numba cannot cache (here: source with no file) still compiles and runs."""
+    from kachaka_lidar_control.estimation.kernel import compiled
+
+    namespace: dict[str, object] = {}
+    exec("def twice(x):\n    return 2.0 * x\n", namespace)  # a source with no file
+    with caplog.at_level("WARNING"):
+        twice = compiled(namespace["twice"])
+    assert twice(1.5) == 3.0
+    assert "cannot cache" in caplog.text

@@ -19,17 +19,36 @@ readings; the points come grouped by sector (front, right, left) and in ray orde
 
 from __future__ import annotations
 
+import logging
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+_LOG = logging.getLogger(__name__)
+
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
 
-@njit(cache=True, nogil=True)
+def compiled(fn: Callable[..., Any]) -> Any:
+    """``fn`` compiled by numba, with its machine code cached when there is a place for it.
+
+    numba refuses to cache a function when neither the source's ``__pycache__`` nor the user's
+    cache directory is writable (a read-only install run by a user without a home); the function
+    is then compiled in memory at every start, with a warning, instead of failing the import.
+    """
+    try:
+        return njit(cache=True, nogil=True)(fn)
+    except RuntimeError as exc:
+        _LOG.warning("numba cannot cache %s (%s): compiling it at every start",
+                     getattr(fn, "__qualname__", fn), exc)
+        return njit(nogil=True)(fn)
+
+
+@compiled
 def _interpret(
     ranges: Any, order: Any, cos: Any, sin: Any, a: int, b: int, range_min: float,
     range_max: float, laser_x: float, x_back: float, x_front: float, half_width: float,
