@@ -17,6 +17,9 @@ In both, a sector's valid-ray count says how many readings support its distance,
 frame obstacle points always follow the REP 117 interpretation with the self-filter (they feed the
 safety filter and the planners, whose safety must not depend on the reference's blind spots).
 
+Both are computed together in one compiled pass over the rays (:mod:`.kernel`); what depends only
+on the scan's geometry (bearings, sector grouping, cos/sin) is computed once per geometry here.
+
 Invariants: nothing here raises for any float content of ``ranges``; every sector distance is in
 ``[range_min, range_max]`` for a validated scan (REP 117) or is the reference minimum; counts are in
 ``[0, number of rays in the sector]``. Units: metres and radians.
@@ -44,7 +47,7 @@ class RayGeometry:
     """What depends only on the ray angles, computed once per scan geometry.
 
     Rays are kept grouped by sector (front, then right, then left, each in ray order) so that
-    every per-scan operation works on contiguous slices.
+    the per-scan pass (:mod:`.kernel`) walks each sector as one contiguous run.
 
     Attributes:
         key: ``(n, angle_min, angle_increment, laser_yaw, front_half_angle, laser_x)``.
