@@ -222,13 +222,30 @@ class Hang:
         return Command(0.2, 0.0)
 
 
+class Flaky:
+    name = "fault_flaky"
+    budget_s = 0.005
+    guard_distance = None
+
+    def __init__(self):
+        self.calls = 0
+
+    def plan(self, observation):
+        self.calls += 1
+        if self.calls % 2 == 0:
+            raise RuntimeError("injected failure on every second call")
+        return Command(0.2, 0.0)
+
+
 CRASH = PlannerEntry("fault_crash", None, lambda c, b: Crash(), "raises", test_only=True)
 HANG = PlannerEntry("fault_hang", None, lambda c, b: Hang(), "sleeps", test_only=True)
+FLAKY = PlannerEntry("fault_flaky", None, lambda c, b: Flaky(), "fails every second call",
+                     test_only=True)
 '''
 
 
 def write_plugin(root: Path, hang: float) -> Path:
-    """A minimal installed distribution advertising two planners through the entry points."""
+    """A minimal installed distribution advertising three planners through the entry points."""
     root.mkdir(parents=True, exist_ok=True)
     (root / "klc_fault_plugin.py").write_text(textwrap.dedent(PLUGIN.format(hang=hang)))
     info = root / "klc_fault_plugin-0.0.1.dist-info"
@@ -237,7 +254,8 @@ def write_plugin(root: Path, hang: float) -> Path:
                                    "Version: 0.0.1\n")
     (info / "entry_points.txt").write_text(
         "[kachaka_lidar_control.planners]\n"
-        "fault_crash = klc_fault_plugin:CRASH\nfault_hang = klc_fault_plugin:HANG\n")
+        "fault_crash = klc_fault_plugin:CRASH\nfault_hang = klc_fault_plugin:HANG\n"
+        "fault_flaky = klc_fault_plugin:FLAKY\n")
     return root
 
 

@@ -47,3 +47,15 @@ def test_supervisor_latches_a_failing_planner_and_recovers_it() -> None:
         ("planner_recovered", "planner_recovered reactive -> flaky: 3 good ticks"),
     ]
     assert sup.counters["planner_fallbacks"] == 4
+
+
+def test_reconfigure_applies_new_guard_settings() -> None:
+    """A run-time change of planner_fail_limit / planner_recover_ticks takes effect."""
+    registry = default_registry(discover=False)
+    registry.register(PlannerEntry("flaky", None, lambda c, b: _Flaky({1})))
+    sup = Supervisor(SupervisorConfig(planner="flaky"), registry=registry)
+    sup.reconfigure(guard=GuardConfig(planner_fail_limit=1, planner_recover_ticks=4))
+    assert sup.guard_config.planner_fail_limit == 1
+    used = [sup.on_scan(_open_scan(), 0.1 * k).planner for k in range(6)]
+    # one failure latches it out at once (N = 1); the 4th good probe (M = 4) puts it back
+    assert used == ["reactive"] * 4 + ["flaky"] * 2

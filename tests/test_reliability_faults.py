@@ -6,6 +6,7 @@ The full runs (ten repetitions each) and their numbers are in docs/reliability.m
 from __future__ import annotations
 
 import importlib
+import json
 import sys
 from pathlib import Path
 
@@ -23,7 +24,7 @@ def test_plugin_distribution_is_found_through_the_entry_points(
     importlib.invalidate_caches()
     try:
         registry = default_registry()
-        assert {"fault_crash", "fault_hang"} <= set(registry.names())
+        assert {"fault_crash", "fault_hang", "fault_flaky"} <= set(registry.names())
         crash = registry.get("fault_crash").build(MotionBounds())
         with pytest.raises(RuntimeError, match="injected"):
             crash.plan(None)  # type: ignore[arg-type]
@@ -57,3 +58,27 @@ def test_smoke_planner_plugins_crash_and_hang() -> None:
         for outcome in row.measured.values():
             assert outcome["plugin_loaded"]
             assert outcome["planner_fallback_records"] >= 1
+
+
+@pytest.mark.dds
+def test_planner_guard_parameters_reach_the_node(tmp_path: Path) -> None:
+    """planner_fail_limit / planner_recover_ticks set with -p change how the node falls back.
+
+    The plugin fails every second call. With the defaults (N = 3) two failures are never
+    consecutive: the node falls back on each failure and switches back on the next call. With
+    N = 1 and a huge M the first failure latches it out for the rest of the run.
+    """
+    plugin = faults.write_plugin(tmp_path / "plugin", 0.0)
+    switches = {}
+    for label, args in (("defaults", ()), ("latch at once", (
+            "-p", "planner_fail_limit:=1", "-p", "planner_recover_ticks:=100000"))):
+        with faults.controller(tmp_path, label.replace(" ", "_"), "-p", "planner:=fault_flaky",
+                               *args, pythonpath=str(plugin)) as (_, probe):
+            faults.drive(probe, 2.0)
+            with probe.lock:
+                kinds = [json.loads(text)["kind"] for _, text in probe.rec.transitions]
+        switches[label] = (kinds.count("planner_fallback"), kinds.count("planner_recovered"))
+    fallbacks, recoveries = switches["defaults"]
+    assert fallbacks >= 3
+    assert recoveries >= 3
+    assert switches["latch at once"] == (1, 0)

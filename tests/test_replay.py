@@ -159,6 +159,7 @@ def test_params_file_and_planner(tmp_path: Path, capsys: pytest.CaptureFixture[s
     ["replay", "BAG", "--topic", "/nothing"],
     ["replay", "BAG", "--period", "0"],
     ["replay", "BAG", "--params-file", "BAD"],
+    ["replay", "BAG", "--params-file", "UNBRAKED"],
 ])
 def test_bad_input_gets_a_clear_answer(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str]
@@ -166,7 +167,12 @@ def test_bad_input_gets_a_clear_answer(
     bag = write_scan_bag(tmp_path / "bag", _episode()[:2])
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"threshold": 99.0}}}))
-    argv = [str(bag) if a == "BAG" else str(bad) if a == "BAD" else a for a in argv]
+    # In range on its own, but too steep a barrier for the default decelerations: the node
+    # refuses it, and so must a replay "built as the node builds it".
+    unbraked = tmp_path / "unbraked.yaml"
+    unbraked.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"safety.gamma": 5.0}}}))
+    files = {"BAG": str(bag), "BAD": str(bad), "UNBRAKED": str(unbraked)}
+    argv = [files.get(a, a) for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("kachaka-lidar replay: ")

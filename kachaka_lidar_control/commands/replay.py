@@ -38,6 +38,7 @@ from kachaka_lidar_control.data.replay import (
 )
 from kachaka_lidar_control.parameters import controller_groups
 from kachaka_lidar_control.planners import UnknownPlannerError, default_registry
+from kachaka_lidar_control.safety.config import check_braking_consistency
 from kachaka_lidar_control.supervisor import AuditRecord, AuditTrail, Supervisor
 
 EXIT_OK = 0
@@ -89,6 +90,8 @@ def _configs(args: argparse.Namespace) -> dict[str, Any]:
         if args.planner not in known:
             raise UnknownPlannerError(args.planner, known)
         configs["supervisor"] = dataclasses.replace(configs["supervisor"], planner=args.planner)
+    # The node refuses such a pair too; here it is an error message, not a traceback.
+    check_braking_consistency(configs["filter"], configs["limits"])
     return configs
 
 
@@ -168,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
         # Built as the controller node builds it, from the same parameter groups.
         supervisor = Supervisor(configs["supervisor"], geometry=configs["geometry"],
                                 filtering=configs["estimation"], limits=configs["limits"],
+                                filter_config=configs["filter"], guard=configs["planner_guard"],
                                 audit=trail, planner_overrides=_planner_overrides(configs))
         tick = None if args.no_ticks else 1.0 / configs["supervisor"].control_rate
         try:

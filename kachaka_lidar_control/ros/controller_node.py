@@ -95,6 +95,7 @@ class ControllerNode(Node):
             registry=self.registry,
             planner_overrides=self._planner_overrides(),
             audit=trail,
+            guard=cfg["planner_guard"],
         )
         self.cmd_pub = self.create_publisher(Twist, node_cfg.cmd_vel_topic, 10)
         self.transitions_pub = self.create_publisher(String, "~/transitions", AUDIT_QOS)
@@ -158,7 +159,7 @@ class ControllerNode(Node):
         self.supervisor.reconfigure(
             cfg["supervisor"], geometry=cfg["geometry"], filtering=cfg["estimation"],
             limits=cfg["limits"], filter_config=cfg["filter"],
-            planner_overrides=self._planner_overrides(),
+            planner_overrides=self._planner_overrides(), guard=cfg["planner_guard"],
         )
         if cfg["supervisor"].planner != old_planner:
             self.supervisor.audit.emit(

@@ -203,8 +203,9 @@ class Supervisor:
         limits: Limits | None = None,
         filter_config: VelocityFilterConfig | None = None,
         planner_overrides: Mapping[str, Mapping[str, Any]] | None = None,
+        guard: GuardConfig | None = None,
     ) -> None:
-        """Apply validated new settings; the planner is rebuilt with them.
+        """Apply validated new settings; the planner (and its guard) is rebuilt with them.
 
         Raises:
             ConfigError: when new limits and filter settings are not braking-consistent (the
@@ -226,6 +227,8 @@ class Supervisor:
             self.limits = limits
         if planner_overrides is not None:
             self.planner_overrides = dict(planner_overrides)
+        if guard is not None:
+            self.guard_config = guard
         self._fallback = self._build("reactive")
         self._planner = self._build(self.config.planner)
         self._guard = self._new_guard()
