@@ -298,9 +298,6 @@ def fault_planner(args: argparse.Namespace, logdir: Path, kind: str) -> FaultRow
             "plugin_loaded": f"started: planner=fault_{kind}" in log,
         }
     row.measured = measured
-    if kind == "hang" and max(args.hang) > 0.3:
-        row.notes.append("a planner call is not preempted: while it runs the single-threaded "
-                         "node publishes nothing (the base's 0.3 s hold then lapses and it stops)")
     return row
 
 

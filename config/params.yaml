@@ -21,6 +21,8 @@
     planner_fail_limit: 3
     # consecutive good ticks a replaced planner needs before it commands again (M) (range 1..100000)
     planner_recover_ticks: 10
+    # run planners other than reactive on a worker thread and wait for each call at most budget + max(budget, 5 ms); a call still running then is abandoned and reactive commands until it returns (false: call inline and wait, as simulations do)
+    planner_worker: true
     # yaw of the laser frame in base_link [rad] (+pi/2 on the Kachaka) (range -3.14159..3.14159)
     laser_yaw: 1.5707963267948966
     # forward offset of the laser from base_link [m] (range -1..1)

@@ -7,12 +7,15 @@ from __future__ import annotations
 
 import importlib
 import json
+import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from benchmarks import faults
+from benchmarks.common import scene
 from kachaka_lidar_control.planners import MotionBounds, default_registry
 
 
@@ -82,3 +85,29 @@ def test_planner_guard_parameters_reach_the_node(tmp_path: Path) -> None:
     assert fallbacks >= 3
     assert recoveries >= 3
     assert switches["latch at once"] == (1, 0)
+
+
+@pytest.mark.dds
+def test_sigint_is_served_while_a_planner_call_hangs(tmp_path: Path) -> None:
+    """The planner runs on the worker thread, so a call that hangs for 30 s neither stops the
+    commands nor delays a clean shutdown (exit 0, last Twist zero)."""
+    plugin = faults.write_plugin(tmp_path / "plugin", 30.0)
+    with faults.controller(tmp_path, "hang30", "-p", "planner:=fault_hang",
+                           pythonpath=str(plugin)) as (proc, probe):
+        t0 = time.monotonic()
+        faults.drive(probe, 1.0)
+        driving = [c for c in probe.commands_since(t0) if c[1] > 0.0]
+        assert len(driving) >= 5  # reactive commands while the planner hangs
+        assert proc.proc is not None
+        t_sig = time.monotonic()
+        proc.proc.send_signal(signal.SIGINT)
+        msg = scene(*faults.CLEAR, 400)
+        while proc.alive() and time.monotonic() - t_sig < 20.0:  # scans keep coming
+            probe.publish(msg)
+            time.sleep(0.02)
+        exit_after = time.monotonic() - t_sig
+        code = proc.proc.wait(5)
+        time.sleep(0.3)
+        assert code == 0, proc.output()[-2000:]
+        assert exit_after < 10.0  # far less than the 30 s hang
+        assert probe.last_command() == (0.0, 0.0)

@@ -19,10 +19,18 @@ A call of the primary planner **fails** when it raises, when it takes longer tha
   ``"planner_recovered reactive -> vfh: 5 good ticks"``.
 - If the fallback itself fails (it must not), the command is the stop command and the cause says so.
 
+With a :class:`~kachaka_lidar_control.planners.worker.PlannerWorker` (the node's default:
+``planner_worker``), every primary other than the fallback itself runs on the worker thread and
+the guard waits for it at most its **deadline**, ``budget_s + max(budget_s, 5 ms)`` (the slack
+covers the hand-over to the thread, so a call within its budget is not cut off by scheduling).
+A call still running at its deadline fails this tick ("no answer within ...") and is abandoned;
+while it runs on, each tick fails at once ("still running ...") without calling the planner, and
+the fallback commands at the full rate. Without a worker (simulations, tests with an injected
+clock) the primary is called inline and an overrun is detected after it returns.
+
 Invariants: ``GuardedPlan.command`` is always a finite :class:`Command`; the guard reads time only
-through ``clock``; it never sleeps or threads (an overrun is detected after the call returns; a
-planner that never returns is outside what a single-threaded guard can catch, and is the reason
-every planner here is bounded by construction).
+through ``clock`` (and, with a worker, waits at most the deadline in wall time); it never sleeps;
+the primary is never entered twice at once.
 """
 
 from __future__ import annotations
@@ -33,12 +41,20 @@ from dataclasses import dataclass
 
 from kachaka_lidar_control.config import Validated, param
 from kachaka_lidar_control.planners.base import Observation, Planner
+from kachaka_lidar_control.planners.worker import PlannerWorker
 from kachaka_lidar_control.types import STOP_COMMAND, Command
 
 _LOG = logging.getLogger(__name__)
 
 FALLBACK_KIND = "planner_fallback"
 RECOVERED_KIND = "planner_recovered"
+# Least wait beyond a planner's budget before its call is abandoned [s].
+MIN_DEADLINE_SLACK_S = 0.005
+
+
+def deadline(budget_s: float) -> float:
+    """How long [s] the guard waits for a call on the worker: ``budget + max(budget, 5 ms)``."""
+    return budget_s + max(budget_s, MIN_DEADLINE_SLACK_S)
 
 
 @dataclass(frozen=True)
@@ -52,6 +68,11 @@ class GuardConfig(Validated):
     planner_recover_ticks: int = param(
         10, "consecutive good ticks a replaced planner needs before it commands again (M)",
         minimum=1, maximum=100000,
+    )
+    planner_worker: bool = param(
+        True, "run planners other than reactive on a worker thread and wait for each call at "
+        "most budget + max(budget, 5 ms); a call still running then is abandoned and reactive "
+        "commands until it returns (false: call inline and wait, as simulations do)",
     )
 
 
@@ -68,7 +89,9 @@ class GuardedPlan:
         switched: True when ``planner_used`` differs from the previous tick's.
         switch_cause: the audit message of the switch (None when ``switched`` is false).
         switch_kind: ``"planner_fallback"`` or ``"planner_recovered"`` (None when not switched).
-        elapsed_s: the primary's measured wall time this tick [s] (also when it raised).
+        elapsed_s: the primary's measured wall time this tick [s] (also when it raised; with a
+            worker, the time waited when it was abandoned, and 0 when it was not called because
+            an abandoned call was still running).
         latched: True while the primary is latched out.
         failures: the primary's consecutive failures so far.
         good_ticks: consecutive good probes while latched out (0 otherwise).
@@ -106,6 +129,8 @@ class PlannerGuard:
         clock: monotonic wall clock [s] used to time the primary (e.g. ``time.perf_counter``).
         fail_limit: N, consecutive failures that latch the primary out (>= 1).
         recover_ticks: M, consecutive good probes that release the latch (>= 1).
+        worker: run the primary on this worker with a deadline (None: inline); the guard owns
+            it and closes it in :meth:`close`.
     """
 
     def __init__(
@@ -116,9 +141,11 @@ class PlannerGuard:
         clock: Callable[[], float],
         fail_limit: int = 3,
         recover_ticks: int = 10,
+        worker: PlannerWorker | None = None,
     ) -> None:
         if fail_limit < 1 or recover_ticks < 1:
             raise ValueError("fail_limit and recover_ticks must be at least 1")
+        self._worker = worker
         self.fallback = fallback
         self.clock = clock
         self.fail_limit = fail_limit
@@ -132,11 +159,17 @@ class PlannerGuard:
     @classmethod
     def from_config(
         cls, primary: Planner, fallback: Planner, config: GuardConfig, *,
-        clock: Callable[[], float],
+        clock: Callable[[], float], wall_clock: bool = True,
     ) -> PlannerGuard:
-        """A guard with N and M from a :class:`GuardConfig`."""
+        """A guard with N, M and the worker choice from a :class:`GuardConfig`.
+
+        ``wall_clock``: whether ``clock`` is the wall clock; a worker's deadline is wall time, so
+        with an injected (simulated, frozen) clock the primary is called inline whatever
+        ``planner_worker`` says, and a run stays reproducible.
+        """
+        worker = PlannerWorker(clock) if config.planner_worker and wall_clock else None
         return cls(primary, fallback, clock=clock, fail_limit=config.planner_fail_limit,
-                   recover_ticks=config.planner_recover_ticks)
+                   recover_ticks=config.planner_recover_ticks, worker=worker)
 
     @property
     def primary(self) -> Planner:
@@ -148,8 +181,25 @@ class PlannerGuard:
         """True while the primary is latched out."""
         return self._latched
 
+    @property
+    def worker(self) -> PlannerWorker | None:
+        """The worker the primary runs on (None: inline)."""
+        return self._worker
+
+    def close(self) -> None:
+        """Release the worker thread (it ends when its current call returns)."""
+        if self._worker is not None:
+            self._worker.close()
+
     def set_primary(self, planner: Planner) -> None:
-        """Swap the guarded planner (a run-time planner change): counters and latch are reset."""
+        """Swap the guarded planner (a run-time planner change): counters and latch are reset.
+
+        A call of the old planner still running on the worker does not count against the new
+        one: the worker is replaced and the old thread ends when that call returns.
+        """
+        if self._worker is not None and self._worker.busy:
+            self._worker.close()
+            self._worker = PlannerWorker(self.clock)
         self._primary = planner
         self._failures = 0
         self._good = 0
@@ -157,6 +207,8 @@ class PlannerGuard:
         self._last_used = planner.name
 
     def _call_primary(self, observation: Observation) -> tuple[Command | None, str | None, float]:
+        if self._worker is not None and self._primary.name != self.fallback.name:
+            return self._call_on_worker(self._worker, observation)
         start = self.clock()
         try:
             result: object = self._primary.plan(observation)
@@ -166,6 +218,26 @@ class PlannerGuard:
         elapsed = self.clock() - start
         cause = _check(result, elapsed, self._primary.budget_s)
         return (result if cause is None else None), cause, elapsed  # type: ignore[return-value]
+
+    def _call_on_worker(
+        self, worker: PlannerWorker, observation: Observation
+    ) -> tuple[Command | None, str | None, float]:
+        planner = self._primary
+        budget = planner.budget_s
+        wait = deadline(budget)
+        outcome = worker.run(lambda: planner.plan(observation), wait)
+        if outcome.status == "busy":
+            return None, (f"still running a call started {outcome.elapsed_s * 1e3:.0f} ms ago "
+                          "(not called)"), 0.0
+        if outcome.status == "late":
+            return None, (f"no answer within {wait * 1e3:.1f} ms ({budget * 1e3:.1f} ms budget): "
+                          "call abandoned"), outcome.elapsed_s
+        error = outcome.error
+        if error is not None:
+            return None, f"raised {type(error).__name__}: {error}", outcome.elapsed_s
+        result = outcome.result
+        cause = _check(result, outcome.elapsed_s, budget)
+        return (result if cause is None else None), cause, outcome.elapsed_s  # type: ignore[return-value]
 
     def _call_fallback(self, observation: Observation) -> tuple[Command, str | None]:
         try:

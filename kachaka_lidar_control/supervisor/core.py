@@ -12,6 +12,9 @@ Invariants:
 - Every command returned is finite and within the speed box of ``Limits``, whatever the planner or
   the filter did (a final check replaces anything else by a stop and counts it).
 - Time is injected: ``now`` arguments [s] for the watchdog, ``budget_clock`` for planner budgets.
+  With a wall-clock ``budget_clock`` (the default) and ``planner_worker`` on, planners other than
+  reactive run on a worker thread and are waited for at most a deadline (``planners.guard``);
+  with any other clock they run inline, so simulations stay reproducible.
 """
 
 from __future__ import annotations
@@ -49,6 +52,9 @@ from kachaka_lidar_control.supervisor.watchdog import LatenessMonitor, Watchdog
 from kachaka_lidar_control.types import STOP_COMMAND, Command
 
 _LOG = logging.getLogger(__name__)
+# Budget clocks that are wall time: only with one of these do planners get a worker thread with a
+# deadline (a deadline is wall time; a simulated or frozen clock keeps the calls inline).
+WALL_CLOCKS: tuple[Callable[[], float], ...] = (time.perf_counter, time.monotonic)
 _EMPTY_POINTS = np.zeros((0, 2))
 _MAX_DT = 0.5
 
@@ -156,8 +162,14 @@ class Supervisor:
     # -- configuration -------------------------------------------------------------------------
 
     def _new_guard(self) -> PlannerGuard:
-        return PlannerGuard.from_config(self._planner, self._fallback, self.guard_config,
-                                        clock=self.budget_clock)
+        return PlannerGuard.from_config(
+            self._planner, self._fallback, self.guard_config, clock=self.budget_clock,
+            wall_clock=self.budget_clock in WALL_CLOCKS,
+        )
+
+    def close(self) -> None:
+        """Release the planner worker thread, if any (the supervisor is not used afterwards)."""
+        self._guard.close()
 
     def _build(self, name: str) -> Planner:
         entry = self.registry.get(name)
@@ -231,6 +243,7 @@ class Supervisor:
             self.guard_config = guard
         self._fallback = self._build("reactive")
         self._planner = self._build(self.config.planner)
+        self._guard.close()
         self._guard = self._new_guard()
         self._planner_used = self._planner.name
         self._forward_nominal = None
