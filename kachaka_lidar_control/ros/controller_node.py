@@ -261,7 +261,9 @@ class ControllerNode(Node):
         self.cmd_pub.publish(twist_from_command(STOP_COMMAND))
 
     def close(self) -> None:
-        """Close the audit trail (an ``end`` record) and the file; detach the logging bridge."""
+        """Close the audit trail (an ``end`` record) and the file; detach the logging bridge;
+        release the planner worker (a call still hanging there is left to the process's exit)."""
+        self.supervisor.close()
         if self._audit_file is not None:
             self.supervisor.audit.emit("end", self._now(), records=self.supervisor.audit.count)
             self._audit_file.close()
