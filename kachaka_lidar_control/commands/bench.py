@@ -17,7 +17,8 @@ blind and the supervisor stops. ``--no-return inf`` (the default) runs BARN as t
 Seeds: episode ``(world, run)`` uses ``SeedSequence([seed, world, run])`` whatever the planner, so
 every planner meets the same noise draws at the start of the same episode. Planner budgets are
 measured with a frozen clock by default (reproducible runs, no fallbacks from machine load);
-``--wall-budgets`` enforces them in wall time.
+``--wall-budgets`` enforces them in wall time, with the planners on the worker thread and its
+deadline as in the node (``planner_worker``).
 
 The table/record/metric helpers are pure and tested without the simulator.
 """
@@ -349,7 +350,8 @@ def add_parser(subparsers: Any) -> None:
                    help="put the world in a walled room M metres beyond the goal and 2M to its "
                    "sides, so the open end is not blind (0: none, BARN as published)")
     p.add_argument("--wall-budgets", action="store_true",
-                   help="enforce planner time budgets in wall time (default: frozen clock)")
+                   help="enforce planner time budgets in wall time, planners on a worker thread "
+                   "with a deadline as in the node (default: frozen clock, inline)")
     p.add_argument("--filter", choices=("velocity", "box"), default="velocity",
                    help="command filter: the safety VelocityFilter (default) or the box clamp")
     p.add_argument("--param", type=parse_param, action="append", default=[],
