@@ -165,6 +165,20 @@
       guard_distance: 0.2
       # room [m] kept before the guard: the planner slows so that it can stop (after one control period of latency) this far before the front sector reaches guard_distance (range 0..1)
       guard_buffer: 0.05
+      # forward speed in open space [m/s] (capped by the motion bounds) (range 0..0.3)
+      speed: 0.3
+      # yaw rate per radian of heading error [1/s] (range 0.1..10)
+      heading_gain: 1.5
+      # free distance ahead [m] at which the forward speed reaches 0 (range 0..3)
+      stop_distance: 0.3
+      # free distance ahead [m] from which the full speed is used (range 0.05..5)
+      slow_distance: 0.9
+      # body-to-point distance [m] the command check treats as a collision (keep it above the safety filter's margin so the filter is not the one refusing) (range 0..0.5)
+      check_margin: 0.06
+      # duration [s] over which the chosen command's arc is checked (0 disables the check) (range 0..5)
+      check_horizon: 1.0
+      # distance to the goal [m] at which the planner stops (range 0..5)
+      goal_tolerance: 0.15
       # number of candidate directions over 360 degrees (range 16..1440)
       bins: 180
       # half-angle of the directions considered [rad] (range 0.174533..3.14159)
@@ -185,6 +199,18 @@
       stickiness: 0.1
       # the goal is clipped this far [rad] inside the gap's edges (range 0..0.785398)
       edge_inset: 0.06981317007977318
+    straight:
+      # wall time allowed per planning call [s] (range 0.001..0.1)
+      budget: 0.005
+      # supervisor front threshold [m] while this planner drives (low on purpose: the safety filter is what is under test) (range 0.15..3)
+      guard_distance: 0.15
+    vfh:
+      # wall time allowed per planning call [s]; an overrun falls back to reactive (range 0.001..0.1)
+      budget: 0.02
+      # supervisor front threshold [m] while this planner drives (replaces `threshold`) (range 0.1..3)
+      guard_distance: 0.2
+      # room [m] kept before the guard: the planner slows so that it can stop (after one control period of latency) this far before the front sector reaches guard_distance (range 0..1)
+      guard_buffer: 0.05
       # forward speed in open space [m/s] (capped by the motion bounds) (range 0..0.3)
       speed: 0.3
       # yaw rate per radian of heading error [1/s] (range 0.1..10)
@@ -199,18 +225,6 @@
       check_horizon: 1.0
       # distance to the goal [m] at which the planner stops (range 0..5)
       goal_tolerance: 0.15
-    straight:
-      # wall time allowed per planning call [s] (range 0.001..0.1)
-      budget: 0.005
-      # supervisor front threshold [m] while this planner drives (low on purpose: the safety filter is what is under test) (range 0.15..3)
-      guard_distance: 0.15
-    vfh:
-      # wall time allowed per planning call [s]; an overrun falls back to reactive (range 0.001..0.1)
-      budget: 0.02
-      # supervisor front threshold [m] while this planner drives (replaces `threshold`) (range 0.1..3)
-      guard_distance: 0.2
-      # room [m] kept before the guard: the planner slows so that it can stop (after one control period of latency) this far before the front sector reaches guard_distance (range 0..1)
-      guard_buffer: 0.05
       # number of polar histogram sectors over 360 degrees (range 16..720)
       bins: 72
       # radius of the active window [m]: points farther away are ignored by the histogram (range 0.3..10)
@@ -229,19 +243,5 @@
       current_weight: 2.0
       # cost weight mu3 of the change of chosen direction (range 0..100)
       previous_weight: 2.0
-      # forward speed in open space [m/s] (capped by the motion bounds) (range 0..0.3)
-      speed: 0.3
-      # yaw rate per radian of heading error [1/s] (range 0.1..10)
-      heading_gain: 1.5
-      # free distance ahead [m] at which the forward speed reaches 0 (range 0..3)
-      stop_distance: 0.3
-      # free distance ahead [m] from which the full speed is used (range 0.05..5)
-      slow_distance: 0.9
       # when exploring, score lost per pi of turn when choosing the open direction (range 0..10)
       explore_turn_penalty: 0.3
-      # body-to-point distance [m] the command check treats as a collision (keep it above the safety filter's margin so the filter is not the one refusing) (range 0..0.5)
-      check_margin: 0.06
-      # duration [s] over which the chosen command's arc is checked (0 disables the check) (range 0..5)
-      check_horizon: 1.0
-      # distance to the goal [m] at which the planner stops (range 0..5)
-      goal_tolerance: 0.15

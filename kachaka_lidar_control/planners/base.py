@@ -24,7 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from kachaka_lidar_control.config import Validated, param, replace, specs
+from kachaka_lidar_control.config import ConfigError, Validated, param, replace, specs
 from kachaka_lidar_control.estimation.sectors import SectorDistances
 from kachaka_lidar_control.types import KACHAKA_FOOTPRINT, STOP_COMMAND, Command, Footprint
 
@@ -93,6 +93,43 @@ class GuardedPlannerConfig(Validated):
         "control period of latency) this far before the front sector reaches guard_distance",
         unit="m", minimum=0.0, maximum=1.0,
     )
+
+
+@dataclass(frozen=True)
+class SteeringConfig(GuardedPlannerConfig):
+    """What the direction planners (VFH+, follow-the-gap) add: how ``geometry.steer`` turns a
+    chosen direction into a command, and when a goal counts as reached."""
+
+    speed: float = param(0.3, "forward speed in open space [m/s] (capped by the motion bounds)",
+                         unit="m/s", minimum=0.0, maximum=0.3)
+    heading_gain: float = param(1.5, "yaw rate per radian of heading error [1/s]", unit="1/s",
+                                minimum=0.1, maximum=10.0)
+    stop_distance: float = param(
+        0.3, "free distance ahead [m] at which the forward speed reaches 0", unit="m",
+        minimum=0.0, maximum=3.0,
+    )
+    slow_distance: float = param(
+        0.9, "free distance ahead [m] from which the full speed is used", unit="m",
+        minimum=0.05, maximum=5.0,
+    )
+    check_margin: float = param(
+        0.06, "body-to-point distance [m] the command check treats as a collision (keep it above "
+        "the safety filter's margin so the filter is not the one refusing)", unit="m",
+        minimum=0.0, maximum=0.5,
+    )
+    check_horizon: float = param(
+        1.0, "duration [s] over which the chosen command's arc is checked (0 disables the check)",
+        unit="s", minimum=0.0, maximum=5.0,
+    )
+    goal_tolerance: float = param(
+        0.15, "distance to the goal [m] at which the planner stops", unit="m", minimum=0.0,
+        maximum=5.0,
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.slow_distance <= self.stop_distance:
+            raise ConfigError("slow_distance must exceed stop_distance")
 
 
 @runtime_checkable

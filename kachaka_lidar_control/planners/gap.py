@@ -26,13 +26,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from kachaka_lidar_control.config import ConfigError, param
+from kachaka_lidar_control.config import param
 from kachaka_lidar_control.planners import geometry as geo
 from kachaka_lidar_control.planners.base import (
-    GuardedPlannerConfig,
     MotionBounds,
     Observation,
     PlannerEntry,
+    SteeringConfig,
 )
 from kachaka_lidar_control.types import STOP_COMMAND, Command
 
@@ -40,7 +40,7 @@ FloatArray = geo.FloatArray
 
 
 @dataclass(frozen=True)
-class GapConfig(GuardedPlannerConfig):
+class GapConfig(SteeringConfig):
     """Settings of the follow-the-gap planner (ROS parameters ``gap.*``)."""
 
     bins: int = param(180, "number of candidate directions over 360 degrees", minimum=16,
@@ -75,36 +75,6 @@ class GapConfig(GuardedPlannerConfig):
         math.radians(4), "the goal is clipped this far [rad] inside the gap's edges", unit="rad",
         minimum=0.0, maximum=math.radians(45),
     )
-    speed: float = param(0.3, "forward speed in open space [m/s] (capped by the motion bounds)",
-                         unit="m/s", minimum=0.0, maximum=0.3)
-    heading_gain: float = param(1.5, "yaw rate per radian of heading error [1/s]", unit="1/s",
-                                minimum=0.1, maximum=10.0)
-    stop_distance: float = param(
-        0.3, "free distance ahead [m] at which the forward speed reaches 0", unit="m",
-        minimum=0.0, maximum=3.0,
-    )
-    slow_distance: float = param(
-        0.9, "free distance ahead [m] from which the full speed is used", unit="m",
-        minimum=0.05, maximum=5.0,
-    )
-    check_margin: float = param(
-        0.06, "body-to-point distance [m] the command check treats as a collision (keep it above "
-        "the safety filter's margin so the filter is not the one refusing)", unit="m",
-        minimum=0.0, maximum=0.5,
-    )
-    check_horizon: float = param(
-        1.0, "duration [s] over which the chosen command's arc is checked (0 disables the check)",
-        unit="s", minimum=0.0, maximum=5.0,
-    )
-    goal_tolerance: float = param(
-        0.15, "distance to the goal [m] at which the planner stops", unit="m", minimum=0.0,
-        maximum=5.0,
-    )
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.slow_distance <= self.stop_distance:
-            raise ConfigError("slow_distance must exceed stop_distance")
 
 
 @dataclass(frozen=True)

@@ -13,12 +13,11 @@ Invariants:
 from __future__ import annotations
 
 import math
-from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from kachaka_lidar_control.planners.base import MotionBounds, Observation
+from kachaka_lidar_control.planners.base import MotionBounds, Observation, SteeringConfig
 from kachaka_lidar_control.types import Command, Footprint
 
 FloatArray = npt.NDArray[np.float64]
@@ -274,34 +273,9 @@ def safe_command(
 
 
 
-class SteeringSettings(Protocol):
-    """The config fields VFH+ and follow-the-gap share for turning a direction into a command."""
-
-    @property
-    def speed(self) -> float: ...
-
-    @property
-    def heading_gain(self) -> float: ...
-
-    @property
-    def stop_distance(self) -> float: ...
-
-    @property
-    def slow_distance(self) -> float: ...
-
-    @property
-    def guard_buffer(self) -> float: ...
-
-    @property
-    def check_margin(self) -> float: ...
-
-    @property
-    def check_horizon(self) -> float: ...
-
-
 def steer(
     direction: float, room: float, observation: Observation, points: FloatArray,
-    bounds: MotionBounds, cfg: SteeringSettings, guard_distance: float | None,
+    bounds: MotionBounds, cfg: SteeringConfig, guard_distance: float | None,
 ) -> Command:
     """The direction planners' last step: a command towards ``direction`` [rad] with ``room`` [m]
     of free travel, slowed so that the supervisor's guard never trips, checked along its arc."""
