@@ -16,7 +16,7 @@ import os
 import platform
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,6 +44,22 @@ MAX_LINEAR = 0.3
 MAX_ANGULAR = 1.57
 
 _claims: list[DomainClaim] = []
+
+
+def spin_node(make_node: Callable[[], Node]) -> int:
+    """``main`` of the benchmark's helper nodes: isolate, ``rclpy.spin`` until interrupted, clean
+    up. (rclpy's default signal handling: these nodes publish nothing on the way out.)"""
+    ensure_isolated_env()
+    rclpy.init()
+    node = make_node()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 def isolate() -> str:

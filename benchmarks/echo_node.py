@@ -12,13 +12,11 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from geometry_msgs.msg import Twist
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import LaserScan
 
-from kachaka_lidar_control.ros.isolation import ensure_isolated_env
+from benchmarks.common import spin_node
 from tests.dds import SCAN_QOS
 
 
@@ -47,17 +45,7 @@ class EchoNode(Node):
 
 def main() -> int:
     """Spin until interrupted."""
-    ensure_isolated_env()
-    rclpy.init()
-    node = EchoNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(EchoNode)
 
 
 if __name__ == "__main__":
