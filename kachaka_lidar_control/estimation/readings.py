@@ -105,18 +105,6 @@ class Readings:
     counts: tuple[int, int, int]
 
 
-def reference_readings(
-    ranges: FloatArray, range_min: float, range_max: float, geometry: RayGeometry
-) -> Readings:
-    """The policy's sector minima (equal, float for float, to ``sector_minima``) and counts.
-
-    A reading counts as valid when the reference keeps it and it is either within ``range_max``
-    or ``+inf`` (REP 117's "nothing within range": a real observation of free space).
-    """
-    # The self-filter box does not matter to the reference readings.
-    return interpret_scan(ranges, range_min, range_max, geometry, (0.0, 0.0, 0.0))[0]
-
-
 @dataclass(frozen=True)
 class Rep117:
     """One scan under REP 117 semantics with the self-filter.
@@ -157,7 +145,10 @@ def rep117_readings(
         Sector minima and counts, obstacle points, and how many readings were self-filtered or
         too close.
     """
-    return both_readings(ranges, range_min, range_max, geometry, footprint, margin)[1]
+    _, rep, points, n_body, n_close = interpret_scan(
+        ranges, range_min, range_max, geometry, self_filter_box(footprint, margin)
+    )
+    return Rep117(rep, points, n_body, n_close)
 
 
 def self_filter_box(footprint: Footprint, margin: float) -> tuple[float, float, float]:
@@ -190,14 +181,3 @@ def interpret_scan(
         Readings((rf, rr, rl), (nf, nr, nl)), Readings((pf, pr, pl), (mf, mr, ml)), points,
         n_body, n_close,
     )
-
-
-def both_readings(
-    ranges: FloatArray, range_min: float, range_max: float, geometry: RayGeometry,
-    footprint: Footprint, margin: float,
-) -> tuple[Readings, Rep117]:
-    """:func:`reference_readings` and :func:`rep117_readings` in one pass over the rays."""
-    ref, rep, points, n_body, n_close = interpret_scan(
-        ranges, range_min, range_max, geometry, self_filter_box(footprint, margin)
-    )
-    return ref, Rep117(rep, points, n_body, n_close)
