@@ -144,12 +144,12 @@ def warm_up() -> None:
     Read-only readings (every :class:`~kachaka_lidar_control.estimation.scan.Scan`) and writable
     ones (direct callers, tests) are distinct numba types; both are compiled here.
     """
-    r = np.array([1.0, 0.0, np.inf])
+    writable = np.array([1.0, 0.0, np.inf])
+    read_only = writable.copy()
+    read_only.setflags(write=False)
     order = np.arange(3, dtype=np.intp)
     trig = np.zeros(3)
-    for ranges in (r.copy(), r):
-        if ranges is r:
-            ranges.setflags(write=False)
+    for ranges in (writable, read_only):
         interpret(ranges, order, trig, trig, (0, 1, 2, 3), 0.1, 10.0, 0.0, (0.0, 0.0, 0.0))
 
 
