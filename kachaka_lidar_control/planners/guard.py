@@ -207,37 +207,32 @@ class PlannerGuard:
         self._last_used = planner.name
 
     def _call_primary(self, observation: Observation) -> tuple[Command | None, str | None, float]:
-        if self._worker is not None and self._primary.name != self.fallback.name:
-            return self._call_on_worker(self._worker, observation)
-        start = self.clock()
-        try:
-            result: object = self._primary.plan(observation)
-        except Exception as exc:  # any planner bug becomes a fallback, never a crash
-            elapsed = self.clock() - start
-            return None, f"raised {type(exc).__name__}: {exc}", elapsed
-        elapsed = self.clock() - start
-        cause = _check(result, elapsed, self._primary.budget_s)
-        return (result if cause is None else None), cause, elapsed  # type: ignore[return-value]
-
-    def _call_on_worker(
-        self, worker: PlannerWorker, observation: Observation
-    ) -> tuple[Command | None, str | None, float]:
+        """The primary's usable command (or None), the failure cause (or None), its time [s]."""
         planner = self._primary
         budget = planner.budget_s
-        wait = deadline(budget)
-        outcome = worker.run(lambda: planner.plan(observation), wait)
-        if outcome.status == "busy":
-            return None, (f"still running a call started {outcome.elapsed_s * 1e3:.0f} ms ago "
-                          "(not called)"), 0.0
-        if outcome.status == "late":
-            return None, (f"no answer within {wait * 1e3:.1f} ms ({budget * 1e3:.1f} ms budget): "
-                          "call abandoned"), outcome.elapsed_s
-        error = outcome.error
+        result: object = None
+        error: BaseException | None = None
+        if self._worker is not None and planner.name != self.fallback.name:
+            wait = deadline(budget)
+            outcome = self._worker.run(lambda: planner.plan(observation), wait)
+            if outcome.status == "busy":
+                return None, (f"still running a call started {outcome.elapsed_s * 1e3:.0f} ms "
+                              "ago (not called)"), 0.0
+            if outcome.status == "late":
+                return None, (f"no answer within {wait * 1e3:.1f} ms ({budget * 1e3:.1f} ms "
+                              "budget): call abandoned"), outcome.elapsed_s
+            result, error, elapsed = outcome.result, outcome.error, outcome.elapsed_s
+        else:
+            start = self.clock()
+            try:
+                result = planner.plan(observation)
+            except Exception as exc:  # any planner bug becomes a fallback, never a crash
+                error = exc
+            elapsed = self.clock() - start
         if error is not None:
-            return None, f"raised {type(error).__name__}: {error}", outcome.elapsed_s
-        result = outcome.result
-        cause = _check(result, outcome.elapsed_s, budget)
-        return (result if cause is None else None), cause, outcome.elapsed_s  # type: ignore[return-value]
+            return None, f"raised {type(error).__name__}: {error}", elapsed
+        cause = _check(result, elapsed, budget)
+        return (result if cause is None else None), cause, elapsed  # type: ignore[return-value]
 
     def _call_fallback(self, observation: Observation) -> tuple[Command, str | None]:
         try:
