@@ -49,6 +49,10 @@ def test_recorder_writes_what_the_graph_carries(context: Context, tmp_path: Path
         # Until the recorder's subscriptions are matched (best-effort data is lost before).
         assert probe.wait_for(lambda: probe.scan_pub.get_subscription_count() >= 2, 10.0)
         assert probe.wait_for(lambda: odom_pub.get_subscription_count() >= 2, 10.0)
+        # The recorder's command subscription is known to the graph (the probe's own is the
+        # other one); the controller's commands before that match would be lost to it.
+        assert probe.wait_for(
+            lambda: probe.node.count_subscribers("/kachaka/manual_control/cmd_vel") >= 2, 10.0)
         odom = Odometry()
         odom.header.frame_id = "odom"
         odom.pose.pose.position.x = 1.25
@@ -57,7 +61,7 @@ def test_recorder_writes_what_the_graph_carries(context: Context, tmp_path: Path
         for _ in range(25):
             odom_pub.publish(odom)
             probe.spin(0.02)
-        probe.stream(make_scan(3.0, 3.0, 3.0), seconds=0.6)   # STOP -> FORWARD
+        probe.stream(make_scan(3.0, 3.0, 3.0), seconds=1.0)   # STOP -> FORWARD
         probe.stream(make_scan(0.5, 0.5, 3.0), seconds=0.6)   # FORWARD -> ROTATE_LEFT
         assert probe.wait_for(lambda: len(probe.transitions) >= 2, 3.0)
         probe.spin(0.3)
