@@ -149,6 +149,27 @@
       seen_cell: 0.02
       # rays mark observed space up to this range [m] (range 0.3..5; read-only)
       seen_range: 1.0
+    closing:
+      # stop while something within closing.range closes on the footprint faster than the robot's own motion explains (docs/safety.md, 'The clearance-rate stop') (read-only)
+      enabled: true
+      # points within this footprint distance [m] are judged (range 0.1..3)
+      range: 1.0
+      # a point closing faster than this [m/s], beyond the robot's own motion, is closing (range 0.05..2)
+      rate: 0.3
+      # the reference scan is the newest one at least this much [s] older than the current (range 0.05..1)
+      baseline: 0.2
+      # a reference older than this [s] is not used (no evidence until a newer one exists) (range 0.1..2)
+      max_baseline: 0.5
+      # the reference's rays must reach this much [m] beyond a point for its place to count as seen free (the range noise, about 3.5 standard deviations of two readings) (range 0..0.5)
+      tolerance: 0.05
+      # rays on each side of a point's bearing that must all have seen through its place (range 0..10)
+      ray_margin: 2
+      # fastest motion [m/s] a point may be explained by (its reference point is within this speed times the interval) (range 0.5..5)
+      max_speed: 2.5
+      # points that must be closing in one scan to engage the stop (range 1..50)
+      min_points: 2
+      # the stop lasts this long [s] after the last scan that saw something closing (range 0..5)
+      hold: 0.5
     dwa:
       # wall time allowed per planning call [s]; an overrun falls back to reactive (range 0.001..0.1)
       budget: 0.03

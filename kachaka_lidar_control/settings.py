@@ -64,6 +64,7 @@ from kachaka_lidar_control.safety.config import VelocityFilterConfig, check_brak
 from kachaka_lidar_control.safety.filter import VelocityFilter
 from kachaka_lidar_control.safety.limits import Limits
 from kachaka_lidar_control.supervisor import AuditTrail, Supervisor, SupervisorConfig
+from kachaka_lidar_control.supervisor.closing import ClosingConfig
 
 NODE_NAME = "kachaka_lidar_control"
 _PLANNER_KEY = "planner."
@@ -130,6 +131,7 @@ class Settings(FieldBundle):
         velocity_filter: the velocity filter (parameters ``safety.*``).
         motion: point age and motion compensation (parameters ``motion.*``).
         memory: the obstacle memory and the never-observed rule (parameters ``memory.*``).
+        closing: the clearance-rate stop (parameters ``closing.*``).
         planners: each planner's config by name (parameters ``<planner>.*``).
     """
 
@@ -146,6 +148,7 @@ class Settings(FieldBundle):
     )
     motion: MotionConfig = field(default_factory=MotionConfig, metadata=group("motion."))
     memory: MemoryConfig = field(default_factory=MemoryConfig, metadata=group("memory."))
+    closing: ClosingConfig = field(default_factory=ClosingConfig, metadata=group("closing."))
     planners: PlannerConfigs = field(default_factory=_builtin_planner_configs)
 
     # -- constructors ----------------------------------------------------------------------------

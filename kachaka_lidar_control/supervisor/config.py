@@ -18,6 +18,7 @@ from kachaka_lidar_control.estimation.memory import MemoryConfig, MotionConfig
 from kachaka_lidar_control.planners import GuardConfig, PlannerConfigs
 from kachaka_lidar_control.safety.config import VelocityFilterConfig
 from kachaka_lidar_control.safety.limits import Limits
+from kachaka_lidar_control.supervisor.closing import ClosingConfig
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,11 @@ class SupervisorSettings(Protocol):
     @property
     def memory(self) -> MemoryConfig:
         """The obstacle memory and the never-observed rule."""
+        ...
+
+    @property
+    def closing(self) -> ClosingConfig:
+        """The clearance-rate stop."""
         ...
 
     @property

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
-from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Pose2D, Scan
+from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Pose2D, Scan, ValidScan
 from kachaka_lidar_control.estimation.memory import (
     LaserMount,
     MotionTrack,
@@ -71,6 +71,7 @@ from kachaka_lidar_control.supervisor.audit import (
     AuditSink,
     AuditTrail,
 )
+from kachaka_lidar_control.supervisor.closing import STOP_REASON, ClosingMonitor
 from kachaka_lidar_control.supervisor.config import SupervisorConfig, SupervisorSettings
 from kachaka_lidar_control.supervisor.events import Event, classify
 from kachaka_lidar_control.supervisor.machine import STATE_MOTION, SupervisorMachine
@@ -186,6 +187,7 @@ class Supervisor:
         self._receipts: deque[float] = deque(maxlen=20)
         self.motion = MotionTrack(settings.motion)
         self.memory = self._new_memory(settings)
+        self.closing = self._new_closing(settings)
         self._scan_time = 0.0     # the current perception's time: its stamp, or its receipt
         self._scan_receipt = 0.0  # when it was received [s]
         self._observers: list[DecisionObserver] = []
@@ -237,6 +239,11 @@ class Supervisor:
         geometry = settings.geometry
         return ObstacleMemory(settings.memory, KACHAKA_FOOTPRINT,
                               LaserMount(geometry.laser_x, geometry.laser_yaw))
+
+    def _new_closing(self, settings: SupervisorSettings) -> ClosingMonitor:
+        geometry = settings.geometry
+        return ClosingMonitor(settings.closing, KACHAKA_FOOTPRINT,
+                              LaserMount(geometry.laser_x, geometry.laser_yaw), self.record)
 
     def _new_guard(self) -> PlannerGuard:
         return PlannerGuard.from_config(
@@ -305,6 +312,8 @@ class Supervisor:
         old_planner = self._planner.name
         if settings.memory != self.settings.memory or settings.geometry != self.settings.geometry:
             self.memory = self._new_memory(settings)  # forgets what was seen: fail closed
+        if settings.closing != self.settings.closing or settings.geometry != self.settings.geometry:
+            self.closing = self._new_closing(settings)
         self.motion.config = settings.motion
         self.settings = settings
         self.watchdog.timeout = settings.supervisor.scan_timeout
@@ -369,6 +378,7 @@ class Supervisor:
             self.count("scan_rejected.memory_error")
             _LOG.exception("obstacle memory failed on a scan; it is treated as invalid")
             return self._decide(now, replan=False)
+        self._observe_closing(valid, perception, scan_time, now)
         self.count("scans_valid")
         self._perception = perception
         self._scan_time, self._scan_receipt = scan_time, now
@@ -379,6 +389,18 @@ class Supervisor:
             perception.sectors.front, perception.sectors.right, perception.sectors.left,
         )
         return self._decide(now, replan=True)
+
+    def _observe_closing(self, valid: ValidScan, perception: Perception, scan_time: float,
+                         now: float) -> None:
+        """Feed the clearance-rate stop (supervisor/closing.py); an error inside it stops the
+        robot for ``closing.hold`` (fail closed)."""
+        try:
+            self.closing.observe(valid, perception.points, self.motion.pose_at(scan_time),
+                                 scan_time, now)
+        except Exception:
+            self.count("closing_errors")
+            _LOG.exception("the clearance-rate stop failed on a scan; stopping")
+            self.closing.engage(now)
 
     def on_tick(self, now: float) -> Decision:
         """Control-period tick: evaluate the watchdog and re-issue the current decision."""
@@ -392,6 +414,7 @@ class Supervisor:
         if self._last_time is not None and now < self._last_time:  # a clock jump
             self.motion.reset()
             self.memory.reset()
+            self.closing.reset()
         age = self.watchdog.age(now)
         stale = self.watchdog.is_stale(now)
         if stale and self._perception is not None:
@@ -425,6 +448,11 @@ class Supervisor:
                                     f"{motion.max_point_age} s")
                 result = self._filter(nominal, _EMPTY_POINTS, dt, scan_ok=False, now=now,
                                       made=stop)
+            elif self.closing.engaged(now):
+                self.count("closing_stopped")
+                made = FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(), STOP_REASON)
+                result = self._filter(nominal, _EMPTY_POINTS, dt, scan_ok=False, now=now,
+                                      made=made)
             else:
                 result = self._filter_compensated(nominal, perception.points, dt, now,
                                                   planned=STATE_MOTION[state].planned)

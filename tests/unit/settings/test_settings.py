@@ -50,7 +50,7 @@ def test_groups_keep_the_node_parameter_layout() -> None:
     assert [(g.key, g.prefix) for g in groups] == [
         ("supervisor", ""), ("planner_guard", ""), ("geometry", ""), ("node", ""),
         ("estimation", "estimation."), ("limits", "safety."), ("velocity_filter", "safety."),
-        ("motion", "motion."), ("memory", "memory."),
+        ("motion", "motion."), ("memory", "memory."), ("closing", "closing."),
         ("planner.dwa", "dwa."), ("planner.gap", "gap."), ("planner.straight", "straight."),
         ("planner.vfh", "vfh."),
     ]
