@@ -17,10 +17,11 @@ worlds bundled with the package), with BARN's start, goal and metric (data/READM
 as ``kachaka-lidar scenes`` writes them) in ``DIR``, movers included. A world file's record names
 it by its stem (``world``), carries its ``meta.difficulty`` when it has one, and splits a
 collision into ``collision_moving`` (the robot moved) and ``collision_passive`` (a mover hit the
-stopped robot). Its metric is BARN's with ``optimal_time = route / 2 m/s``, the route being
-``meta.route_m`` when the file has it (the generator's shortest route) and else the straight
-line from start to goal; a world file without a goal runs 60 s (``timeout`` and ``success`` are
-then False, metric 0).
+stopped robot), and says who closed the gap (``contact``: ``static``, ``passive``,
+``robot-into-mover``, ``mover-into-robot``). Its metric is BARN's with
+``optimal_time = route / 2 m/s``, the route being ``meta.route_m`` when the file has it (the
+generator's shortest route) and else the straight line from start to goal; a world file
+without a goal runs 60 s (``timeout`` and ``success`` are then False, metric 0).
 
 Sensor semantics: BARN leaves the space beyond its obstacle field open. Gazebo's laser (the BARN
 challenge's) reports no return as +inf, which the estimator reads as free space (REP 117); the
@@ -86,6 +87,7 @@ from kachaka_lidar_control.core.config import ConfigError
 from kachaka_lidar_control.core.robot import LIDAR_RANGE_MAX
 from kachaka_lidar_control.data.paths import barn_dir
 from kachaka_lidar_control.planners import PlannerRegistry, UnknownPlannerError, default_registry
+from kachaka_lidar_control.runners.contacts import classify as classify_contact
 from kachaka_lidar_control.runners.episode import EpisodeResult, run_episode
 from kachaka_lidar_control.runners.sweep import BACKENDS, BackendError, run_unordered
 from kachaka_lidar_control.safety import BoxFilter, CommandFilter
@@ -131,6 +133,10 @@ class EpisodeRecord:
         collision_moving: world files: the first contact happened while the robot moved (None
             for BARN grids, not written: there every contact is the robot's).
         collision_passive: world files: the first contact was a mover hitting the stopped robot.
+        contact: world files with a collision: who closed the gap at the first contact
+            (``runners.contacts.classify``): ``static`` (a wall or furniture), ``passive``,
+            ``robot-into-mover`` (the robot's touched point closed faster than the mover: the
+            supervisor's failure) or ``mover-into-robot`` (None: no collision; not written).
     """
 
     planner: str
@@ -149,6 +155,7 @@ class EpisodeRecord:
     difficulty: float | None = None
     collision_moving: bool | None = None
     collision_passive: bool | None = None
+    contact: str | None = None
 
     def to_json(self) -> str:
         """One line of JSON, keys sorted; the optional fields only when known."""
@@ -159,7 +166,7 @@ class EpisodeRecord:
         return json.dumps(fields, sort_keys=True)
 
 
-_OPTIONAL_FIELDS = ("difficulty", "collision_moving", "collision_passive")
+_OPTIONAL_FIELDS = ("difficulty", "collision_moving", "collision_passive", "contact")
 
 
 @dataclass(frozen=True)
@@ -442,6 +449,8 @@ def episode_record(task: Task, world: World, best: float | None,
         passive = collision and bool(result.collisions) and result.collisions[0].passive
         split["collision_moving"] = collision and not passive
         split["collision_passive"] = passive
+        if collision and result.collisions:
+            split["contact"] = classify_contact(result.collisions[0], world.movers)[0]
     return EpisodeRecord(
         planner=task.planner,
         world=task.world,

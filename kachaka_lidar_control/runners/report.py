@@ -13,7 +13,12 @@ Record fields read: ``planner``, ``world`` (a BARN index or a world name), ``see
 - ``collision_moving``: the episode's contact happened while the robot moved (a non-zero linear
   or angular velocity at the contact): the robot's own fault, what the safety claim is about;
 - ``collision_passive``: a mover hit the robot while it stood still;
-- ``difficulty``: the scene's ``meta.difficulty`` (:mod:`kachaka_lidar_control.sim.homes`).
+- ``difficulty``: the scene's ``meta.difficulty`` (:mod:`kachaka_lidar_control.sim.homes`);
+- ``contact``: who closed the gap at the contact (``runners.contacts.classify``): ``static``,
+  ``passive``, ``robot-into-mover`` or ``mover-into-robot``. A contact while moving is the
+  robot's (what the supervisor must prevent) when it is ``static`` or ``robot-into-mover``, or
+  when the record does not say (fail closed); ``mover-into-robot`` is a walker reaching a robot
+  that still moved.
 
 Other fields are ignored. A record without the split counts a collision as while moving: in a
 static world only the robot's own motion can make contact. The same episode (planner, world, seed,
@@ -59,6 +64,8 @@ from scipy.stats import beta, gamma
 
 PLOT_NAME = "success_vs_difficulty.png"
 """File name of the plot beside the Markdown report."""
+CONTACT_KINDS = ("static", "passive", "robot-into-mover", "mover-into-robot")
+"""The values of a record's ``contact`` (``runners.contacts.classify``)."""
 
 
 class ReportError(ValueError):
@@ -82,6 +89,7 @@ class Episode:
         collision_moving: the contact happened while the robot moved.
         collision_passive: a moving obstacle hit the stopped robot.
         difficulty: the scene's difficulty (None when the record has none).
+        contact: who closed the gap (:data:`CONTACT_KINDS`; None when the record does not say).
     """
 
     planner: str
@@ -96,6 +104,13 @@ class Episode:
     collision_moving: bool
     collision_passive: bool
     difficulty: float | None
+    contact: str | None = None
+
+    @property
+    def robot_closed(self) -> bool:
+        """A contact while moving that the robot made: static, robot-into-mover, or not
+        classified (fail closed)."""
+        return self.collision_moving and self.contact not in ("mover-into-robot",)
 
     @property
     def key(self) -> tuple[str, str, int, int]:
@@ -140,6 +155,10 @@ def episode_from_mapping(obj: Any) -> Episode:
     path = _field(obj, "path_length_m", number)
     if path < 0:
         raise ReportError(f"field 'path_length_m': negative {path!r}")
+    contact = _field(obj, "contact", (str,), optional=True)
+    if contact is not None and (contact not in CONTACT_KINDS or not collision
+                                or (contact == "passive") != passive):
+        raise ReportError(f"field 'contact': {contact!r} does not fit the collision split")
     time_s = _field(obj, "time_s", number, optional=True)
     difficulty = _field(obj, "difficulty", number, optional=True)
     episode = Episode(
@@ -155,6 +174,7 @@ def episode_from_mapping(obj: Any) -> Episode:
         collision_moving=moving,
         collision_passive=passive,
         difficulty=None if difficulty is None else float(difficulty),
+        contact=contact,
     )
     if episode.success + episode.collision + episode.timeout > 1:
         raise ReportError("an episode has one outcome: success, collision or timeout")
@@ -281,6 +301,7 @@ class PlannerStats:
         collisions: episodes with a collision.
         collisions_moving: of those, contacts while the robot moved.
         collisions_passive: of those, movers hitting the stopped robot.
+        collisions_robot: of those while moving, the robot's (:attr:`Episode.robot_closed`).
         mean_time_s: mean task time of the successes [s] (None without any).
         median_time_s: median task time of the successes [s].
         mean_path_m: mean path length of the successes [m].
@@ -289,6 +310,7 @@ class PlannerStats:
         moving_per_km: upper bound on that rate per km.
         passive_per_episode: upper bound on the rate of passive collisions, per episode.
         any_per_episode: upper bound on the rate of any collision, per episode.
+        robot_per_episode: upper bound on the rate of the robot's contacts, per episode.
     """
 
     planner: str
@@ -306,6 +328,8 @@ class PlannerStats:
     moving_per_km: float
     passive_per_episode: float
     any_per_episode: float
+    collisions_robot: int = 0
+    robot_per_episode: float = 1.0
 
     @property
     def success_rate(self) -> float:
@@ -334,6 +358,7 @@ def planner_stats(episodes: Iterable[Episode], confidence: float = 0.95) -> list
         times = [e.time_s for e in wins if e.time_s is not None]
         moving = sum(e.collision_moving for e in es)
         passive = sum(e.collision_passive for e in es)
+        robot = sum(e.robot_closed for e in es)
         collisions = sum(e.collision for e in es)
         km = math.fsum(e.path_length_m for e in es) / 1000.0
         rows.append(PlannerStats(
@@ -347,6 +372,8 @@ def planner_stats(episodes: Iterable[Episode], confidence: float = 0.95) -> list
             moving_per_km=poisson_rate_upper(moving, km, confidence),
             passive_per_episode=clopper_pearson_upper(passive, n, confidence),
             any_per_episode=clopper_pearson_upper(collisions, n, confidence),
+            collisions_robot=robot,
+            robot_per_episode=clopper_pearson_upper(robot, n, confidence),
         ))
     return rows
 
@@ -444,13 +471,15 @@ def _table(stats: Sequence[PlannerStats], confidence: float) -> tuple[list[str],
             "median [s]", "mean path of successes [m]", "distance [km]",
             "collisions while moving", "passive collisions",
             f"moving: {level} upper bound / episode", f"moving: {level} upper bound / km",
-            f"passive: {level} upper bound / episode", f"any: {level} upper bound / episode"]
+            f"passive: {level} upper bound / episode", f"any: {level} upper bound / episode",
+            "the robot's (static or robot-into-mover)", f"the robot's: {level} upper bound / "
+            "episode"]
     rows = [[
         s.planner, str(s.episodes), f"{100 * s.success_rate:.1f}%", f"{100 * s.timeout_rate:.1f}%",
         _num(s.mean_time_s), _num(s.median_time_s), _num(s.mean_path_m, 2),
         f"{s.distance_km:.3f}", str(s.collisions_moving), str(s.collisions_passive),
         _bound(s.moving_per_episode), _bound(s.moving_per_km), _bound(s.passive_per_episode),
-        _bound(s.any_per_episode),
+        _bound(s.any_per_episode), str(s.collisions_robot), _bound(s.robot_per_episode),
     ] for s in stats]
     return head, rows
 
@@ -483,7 +512,9 @@ _METHOD = (
     "{level} quantile of Gamma(x + 1) over the km driven in all episodes (about 3/km when "
     "x = 0): distance is a continuous exposure, which a binomial 'each km a trial' does not fit. "
     "A collision counts as while moving unless the record says the robot stood still (passive: "
-    "a moving obstacle hit it)."
+    "a moving obstacle hit it). Of those while moving, the robot's are those where its touched "
+    "point closed faster than the mover, the static ones, and those whose record does not say "
+    "who closed the gap."
 )
 
 

@@ -106,6 +106,7 @@ def test_a_mover_hitting_the_standing_robot_is_recorded_as_passive(tmp_path: Pat
     assert rec.collision
     assert rec.collision_passive
     assert rec.collision_moving is False
+    assert rec.contact == "passive"
     assert rec.difficulty == 0.25
     assert not rec.success
     assert not rec.timeout

@@ -18,6 +18,7 @@ from kachaka_lidar_control.runners.report import (
     ReportError,
     clopper_pearson_interval,
     clopper_pearson_upper,
+    episode_from_mapping,
     parse_episodes,
     planner_stats,
     poisson_rate_upper,
@@ -101,6 +102,15 @@ RECORDS = [
             collision_moving=False, collision_passive=False),
     _record("b", "home_0_00003", 0, "success", 20.0, 10.0, difficulty=0.8,
             collision_moving=False, collision_passive=False),
+    # planner "c": who closed the gap
+    _record("c", "home_0_00000", 0, "collision", 3.0, 1.0, collision_moving=True,
+            collision_passive=False, contact="mover-into-robot"),
+    _record("c", "home_0_00001", 0, "collision", 3.0, 1.0, collision_moving=True,
+            collision_passive=False, contact="robot-into-mover"),
+    _record("c", "home_0_00002", 0, "collision", 3.0, 1.0, collision_moving=True,
+            collision_passive=False),
+    _record("c", "home_0_00003", 0, "collision", 3.0, 1.0, collision_moving=False,
+            collision_passive=True, contact="passive"),
 ]
 
 
@@ -112,7 +122,7 @@ def results(tmp_path: Path) -> Path:
 
 
 def test_statistics_of_a_hand_made_file(results: Path) -> None:
-    a, b = planner_stats(read_episodes([results]))
+    a, b, c = planner_stats(read_episodes([results]))
     assert (a.planner, a.episodes, a.successes, a.timeouts) == ("a", 4, 3, 0)
     assert a.success_rate == 0.75
     assert (a.mean_time_s, a.median_time_s, a.mean_path_m) == (20.0, 20.0, 6.0)
@@ -125,6 +135,23 @@ def test_statistics_of_a_hand_made_file(results: Path) -> None:
     assert (b.collisions, b.collisions_moving, b.collisions_passive, b.timeouts) == (1, 0, 1, 1)
     assert b.moving_per_km == pytest.approx(-math.log(0.05) / 0.030)
     assert (b.mean_time_s, b.mean_path_m) == (16.0, 9.0)
+    assert (b.collisions_robot, c.collisions_moving, c.collisions_passive) == (0, 3, 1)
+    # a mover reaching the moving robot is not the robot's; an unclassified contact is
+    assert c.collisions_robot == 2
+    assert c.robot_per_episode == pytest.approx(clopper_pearson_upper(2, 4))
+
+
+@pytest.mark.parametrize("bad", [
+    {"contact": "sideswipe"},                                  # not a kind
+    {"contact": "passive"},                                    # the split says moving
+    {"contact": "static", "collision": False, "collision_moving": False},
+])
+def test_a_contact_that_does_not_fit_the_split_is_refused(bad: dict[str, Any]) -> None:
+    record = _record("c", "w", 0, "collision", 3.0, 1.0, collision_moving=True,
+                     collision_passive=False)
+    record.update(bad)
+    with pytest.raises(ReportError, match="contact"):
+        episode_from_mapping(record)
 
 
 def test_success_by_difficulty_shares_bins_across_planners(results: Path) -> None:
