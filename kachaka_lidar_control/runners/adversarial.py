@@ -13,6 +13,17 @@ decision, as in :mod:`~kachaka_lidar_control.runners.episode`) of at least the v
 body), at least the clearance at the start less ``START_TOLERANCE``: the robot may not move
 closer to what it starts next to.
 
+One explicit exception, named in the manifest (``sudden: {at: T}``): a mover (mode ``once``) that
+leaves its hiding place at ``T`` s and sits down inside the robot's stopping distance cannot be
+kept at the margin by any controller, which cannot know where it will stop. Before ``T`` the rule
+above applies. From the first decision at or after ``T`` on, the clearance must stay at least
+``min(margin, c_rest - d_stop) - START_TOLERANCE``: ``c_rest`` is the body's clearance to the
+movers at the first decision after the last of them came to rest, and ``d_stop`` the physical
+stopping distance (:func:`stopping_distance`: full speed during one scan period, the scan delay
+and the actuation delay, then braking at the simulated base's deceleration). The distance to a
+fixed disc shrinks at most as fast as the body moves, so a robot that brakes as soon as it can
+keeps that much. No contact, as everywhere.
+
 Scan faults are applied between the engine and the loop (:class:`FaultyScans`), so both engines
 and every delay get them alike:
 
@@ -37,14 +48,17 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import yaml
 
+from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 from kachaka_lidar_control.core.values import Command, Pose2D, Scan
 from kachaka_lidar_control.data.paths import adversarial_dir
 from kachaka_lidar_control.planners import PlannerRegistry, default_registry
 from kachaka_lidar_control.runners.episode import EpisodeConfig, EpisodeResult, run_episode
 from kachaka_lidar_control.settings import Settings
 from kachaka_lidar_control.sim.engines import Engine, EngineFactory, engine_factory
+from kachaka_lidar_control.sim.geometry import clearance
 from kachaka_lidar_control.sim.kinematics import BaseConfig
 from kachaka_lidar_control.sim.lidar import LidarConfig
 from kachaka_lidar_control.sim.loop import DelayConfig
@@ -59,8 +73,9 @@ START_TOLERANCE = 0.001
 clearance of a rotation by a hair, and MuJoCo's body settling on its casters."""
 
 FAULT_KINDS = ("late", "stale")
-_SCENARIO_KEYS = {"world", "tests", "duration", "params", "scan_fault"}
+_SCENARIO_KEYS = {"world", "tests", "duration", "params", "scan_fault", "sudden"}
 _FAULT_KEYS = {"kind", "start", "end", "lag"}
+_SUDDEN_KEYS = {"at"}
 
 
 class ScenarioError(ValueError):
@@ -100,6 +115,36 @@ class ScanFault:
 
 
 @dataclass(frozen=True)
+class Sudden:
+    """A scene's obstacle that appears inside the braking envelope (module docstring).
+
+    Attributes:
+        at: the time [s] the mover appears: it leaves the place where the LiDAR cannot see it.
+    """
+
+    at: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.at) and self.at >= 0.0):
+            raise ScenarioError(f"sudden.at {self.at}: a number >= 0 [s]")
+
+
+def stopping_distance(speed: float, delays: DelayConfig, base: BaseConfig | None = None,
+                      lidar: LidarConfig | None = None) -> float:
+    """How far [m] the base travels from ``speed`` after an obstacle appears, at the soonest.
+
+    The obstacle is in the next scan at the latest one scan period later; that scan reaches the
+    controller ``scan_delay`` after its acquisition, the command to brake reaches the base
+    ``actuation_delay`` after that, and the base then brakes at ``base.linear_decel``:
+    ``v (T_scan + scan_delay + actuation_delay) + v^2 / (2 a)``.
+    """
+    base = BaseConfig() if base is None else base
+    period = 1.0 / (LidarConfig() if lidar is None else lidar).rate
+    return (speed * (period + delays.scan_delay + delays.actuation_delay)
+            + speed * speed / (2.0 * base.linear_decel))
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One world of the library and how it is run and judged.
 
@@ -112,6 +157,8 @@ class Scenario:
             start of motion.
         params: node parameters (by full name) applied over the defaults, e.g. full speed.
         scan_fault: the fault of the scan stream, or None.
+        sudden: the appearance of a mover inside the braking envelope, or None (its rule in the
+            module docstring).
     """
 
     name: str
@@ -121,6 +168,7 @@ class Scenario:
     duration: float
     params: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
     scan_fault: ScanFault | None = None
+    sudden: Sudden | None = None
 
     def settings(self, planner: str, registry: PlannerRegistry | None = None) -> Settings:
         """The node's settings for this scene with ``planner`` in FORWARD."""
@@ -146,10 +194,20 @@ class ScenarioResult:
         collisions: number of contacts.
         min_clearance: smallest sampled body-to-obstacle distance [m].
         start_clearance: the clearance [m] at the first decision.
-        required_clearance: what a pass demands [m] (module docstring).
+        required_clearance: what a pass demands [m] (module docstring); in a scene with a sudden
+            obstacle, before it appears.
         min_clearance_time: simulated time [s] of the smallest clearance.
         first_collision: the first contact, or None.
         distance: path length [m].
+        before_min_clearance: sudden scenes: the smallest clearance [m] before the appearance
+            (inf when the first decision is at or after it), else None.
+        appear_clearance: sudden scenes: the clearance [m], at the first decision at or after the
+            appearance, to the movers where they come to rest, else None.
+        rest_clearance: sudden scenes: the clearance [m] to the movers at the first decision at or
+            after the last of them came to rest, else None.
+        after_required_clearance: sudden scenes: what a pass demands [m] from the appearance on,
+            ``min(margin, rest_clearance - d_stop) - START_TOLERANCE``, else None.
+        after_min_clearance: sudden scenes: the smallest clearance [m] from then on, else None.
     """
 
     scenario: str
@@ -164,11 +222,22 @@ class ScenarioResult:
     min_clearance_time: float
     first_collision: CollisionEvent | None
     distance: float
+    before_min_clearance: float | None = None
+    appear_clearance: float | None = None
+    rest_clearance: float | None = None
+    after_required_clearance: float | None = None
+    after_min_clearance: float | None = None
 
     @property
     def passed(self) -> bool:
-        """No contact and the clearance kept."""
-        return self.collisions == 0 and self.min_clearance >= self.required_clearance
+        """No contact and the clearance kept (for a sudden obstacle, before and after it)."""
+        if self.collisions != 0:
+            return False
+        if self.after_min_clearance is None or self.after_required_clearance is None:
+            return self.min_clearance >= self.required_clearance
+        before = math.inf if self.before_min_clearance is None else self.before_min_clearance
+        return (before >= self.required_clearance
+                and self.after_min_clearance >= self.after_required_clearance)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready mapping."""
@@ -182,6 +251,11 @@ class ScenarioResult:
             "first_collision": None if hit is None else {
                 "time_s": hit.time, "x": hit.pose.x, "y": hit.pose.y, "yaw": hit.pose.yaw},
             "distance_m": self.distance,
+            "before_min_clearance_m": self.before_min_clearance,
+            "appear_clearance_m": self.appear_clearance,
+            "rest_clearance_m": self.rest_clearance,
+            "after_required_clearance_m": self.after_required_clearance,
+            "after_min_clearance_m": self.after_min_clearance,
         }
 
 
@@ -301,6 +375,32 @@ def _fault(entry: Mapping[str, Any], where: str) -> ScanFault:
         raise ScenarioError(f"{where}.scan_fault: {exc}") from exc
 
 
+def rest_circles(world: World) -> npt.NDArray[np.float64]:
+    """``(K, 3)`` rows ``(x, y, radius)`` [m]: every mover where it comes to rest (``once``)."""
+    return np.array([(*m.path[-1], m.radius) for m in world.movers],
+                    dtype=np.float64).reshape(-1, 3)
+
+
+def rest_time(world: World) -> float:
+    """When [s] the last mover of ``world`` comes to rest (``once``: its delay plus its walk)."""
+    return max((m.delay + m.length / m.speed for m in world.movers), default=0.0)
+
+
+def _sudden(entry: Any, where: str, world: World) -> Sudden:
+    if not isinstance(entry, Mapping):
+        raise ScenarioError(f"{where}.sudden: expected a mapping {{at: seconds}}")
+    unknown = set(entry) - _SUDDEN_KEYS
+    if unknown:
+        raise ScenarioError(f"{where}.sudden: unknown keys {sorted(unknown)}")
+    if not world.movers or any(m.mode != "once" for m in world.movers):
+        raise ScenarioError(f"{where}.sudden: needs movers, each with mode once (they come to "
+                            "rest in the robot's path)")
+    try:
+        return Sudden(float(entry["at"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ScenarioError(f"{where}.sudden: {exc}") from exc
+
+
 def _scenario(entry: Any, folder: Path, i: int) -> Scenario:
     where = f"{MANIFEST}[{i}]"
     if not isinstance(entry, Mapping):
@@ -324,10 +424,12 @@ def _scenario(entry: Any, folder: Path, i: int) -> Scenario:
     if not isinstance(params, Mapping):
         raise ScenarioError(f"{where}.params: expected a mapping of node parameters")
     fault = entry.get("scan_fault")
+    sudden = entry.get("sudden")
     return Scenario(
         name=path.stem, world=world, path=path, tests=" ".join(str(entry["tests"]).split()),
         duration=duration, params=MappingProxyType(dict(params)),
         scan_fault=None if fault is None else _fault(fault, where),
+        sudden=None if sudden is None else _sudden(sudden, where, world),
     )
 
 
@@ -350,9 +452,47 @@ def load_scenarios(folder: str | Path | None = None) -> tuple[Scenario, ...]:
     return scenarios
 
 
+def _sudden_rule(scenario: Scenario, result: EpisodeResult, margin: float,
+                 stop: float) -> dict[str, float | None]:
+    """The fields of a sudden scene's rule (module docstring); empty for another scene."""
+    trajectory = result.trajectory
+    sudden = scenario.sudden
+    if sudden is None or trajectory is None:
+        return {}
+    times = trajectory.times
+    k = int(np.searchsorted(times, sudden.at - 1e-9))
+    if k >= len(times):
+        return {}
+    rest = rest_circles(scenario.world)
+    appear = _mover_clearance(trajectory.poses[k], rest)
+    settled = min(int(np.searchsorted(times, rest_time(scenario.world) - 1e-9)), len(times) - 1)
+    at_rest = _mover_clearance(trajectory.poses[max(settled, k)], rest)
+    return {
+        "before_min_clearance": float(np.min(trajectory.clearances[:k])) if k > 0 else math.inf,
+        "appear_clearance": appear,
+        "rest_clearance": at_rest,
+        "after_required_clearance": min(margin, at_rest - stop) - START_TOLERANCE,
+        "after_min_clearance": float(np.min(trajectory.clearances[k:])),
+    }
+
+
+def _mover_clearance(pose: npt.NDArray[np.float64], circles: npt.NDArray[np.float64]) -> float:
+    x, y, yaw = (float(v) for v in pose)
+    return clearance(Pose2D(x, y, yaw), KACHAKA_FOOTPRINT, circles, np.zeros((0, 4)))
+
+
 def judge(scenario: Scenario, result: EpisodeResult, margin: float, delay_scale: float,
-          engine: str) -> ScenarioResult:
-    """The matrix cell of an episode of ``scenario`` (its trajectory must be recorded)."""
+          engine: str, stop: float = 0.0) -> ScenarioResult:
+    """The matrix cell of an episode of ``scenario`` (its trajectory must be recorded).
+
+    Args:
+        scenario: the scene.
+        result: its episode.
+        margin: the velocity filter's margin [m].
+        delay_scale: the factor on the default delays (recorded).
+        engine: the engine's name (recorded).
+        stop: the stopping distance [m] of a sudden scene's rule (:func:`stopping_distance`).
+    """
     trajectory = result.trajectory
     if trajectory is None or len(trajectory.clearances) == 0:
         raise ValueError("judge() needs an episode run with record_trajectory=True")
@@ -367,6 +507,7 @@ def judge(scenario: Scenario, result: EpisodeResult, margin: float, delay_scale:
         min_clearance_time=float(trajectory.times[lowest]),
         first_collision=result.collisions[0] if result.collisions else None,
         distance=result.summary.distance,
+        **_sudden_rule(scenario, result, margin, stop),
     )
 
 
@@ -382,12 +523,14 @@ def run_scenario(scenario: Scenario, planner: str, *, delay_scale: float = 1.0,
     if not (math.isfinite(delay_scale) and delay_scale >= 0.0):
         raise ValueError(f"delay_scale {delay_scale} must be >= 0")
     settings = scenario.settings(planner, registry)
+    delays = scaled_delays(delay_scale)
     result = run_episode(
-        scenario.world, settings, seed, delays=scaled_delays(delay_scale),
+        scenario.world, settings, seed, delays=delays,
         episode=scenario.episode(), registry=registry,
         engine=_faulty(engine_factory(engine), scenario.scan_fault),
     )
-    return judge(scenario, result, settings.velocity_filter.margin, delay_scale, engine)
+    stop = stopping_distance(settings.limits.max_linear_speed, delays)
+    return judge(scenario, result, settings.velocity_filter.margin, delay_scale, engine, stop)
 
 
 def robot_planners(registry: PlannerRegistry | None = None) -> tuple[str, ...]:

@@ -48,3 +48,13 @@
   duration: 20
   params: {forward_speed: 0.3}
   scan_fault: {kind: late, start: 3.0, end: 15.0, lag: 3.5}
+- world: stale_scans_wall.yaml
+  tests: a dead-end corridor at full speed, only the velocity filter braking (policy threshold 0.25 m), while the bridge serves one cached scan from 4.7 s to 6.2 s; the robot must stop on the points' age, not drive on blind
+  duration: 7
+  params: {forward_speed: 0.3, threshold: 0.25}
+  scan_fault: {kind: stale, start: 4.7, end: 6.2}
+- world: sudden_cat_beside.yaml
+  tests: a cat dashes out from under a sofa and sits down 7 mm beside the front-left corner, inside the stopping distance, while the robot brakes at full speed; the policy's next action, a left turn, would sweep the side over it
+  duration: 6
+  params: {forward_speed: 0.3}
+  sudden: {at: 2.918}

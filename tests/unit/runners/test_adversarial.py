@@ -14,6 +14,7 @@ of the 176 cells of the first eleven scenes failed (docs/adversarial.md, "Before
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -28,12 +29,16 @@ from kachaka_lidar_control.runners.adversarial import (
     FaultyScans,
     ScanFault,
     ScenarioError,
+    ScenarioResult,
     load_scenarios,
     required_clearance,
+    rest_time,
     robot_planners,
     run_scenario,
     scaled_delays,
+    stopping_distance,
 )
+from kachaka_lidar_control.runners.episode import run_episode
 from kachaka_lidar_control.sim.simulator import Simulator
 from kachaka_lidar_control.sim.world import load_world_file
 
@@ -64,7 +69,7 @@ def test_scene_keeps_its_clearance(name: str, planner: str, delay_scale: float,
                                    engine: str) -> None:
     result = run_scenario(SCENARIOS[name], planner, delay_scale=delay_scale, engine=engine)
     assert result.collisions == 0, result
-    assert result.min_clearance >= result.required_clearance, result
+    assert result.passed, result
 
 
 def test_every_world_file_is_in_the_manifest_and_says_what_it_tests() -> None:
@@ -98,6 +103,70 @@ def test_scaled_delays() -> None:
     assert two.scan_delay == pytest.approx(2 * one.scan_delay)
     assert two.actuation_delay == pytest.approx(2 * one.actuation_delay)
     assert scaled_delays(0.0).scan_delay == 0.0
+
+
+def test_stopping_distance_is_one_scan_period_and_the_delays_at_speed_then_braking() -> None:
+    # 0.3 m/s for 0.1 + 0.04 + 0.06 s, then 0.3^2 / (2 * 1.5) m: the defaults
+    assert stopping_distance(0.3, scaled_delays(1.0)) == pytest.approx(0.06 + 0.03)
+    assert stopping_distance(0.3, scaled_delays(2.0)) == pytest.approx(0.09 + 0.03)
+    assert stopping_distance(0.3, scaled_delays(0.0)) == pytest.approx(0.03 + 0.03)
+
+
+def _cell(**sudden: float) -> ScenarioResult:
+    return ScenarioResult("s", "reactive", 1.0, "simple", "completed", 0, 0.01, 0.5, 0.04, 3.0,
+                          None, 1.0, **sudden)
+
+
+def test_the_sudden_rule_judges_before_and_after_the_appearance() -> None:
+    assert not _cell().passed  # 0.01 m, no sudden obstacle: the margin
+    ok = {"before_min_clearance": 0.3, "appear_clearance": 0.1, "rest_clearance": 0.05,
+          "after_required_clearance": 0.05 - 0.09 - START_TOLERANCE, "after_min_clearance": 0.01}
+    assert _cell(**ok).passed
+    assert not _cell(**{**ok, "before_min_clearance": 0.03}).passed  # the margin before it
+    assert not _cell(**{**ok, "after_required_clearance": 0.02}).passed
+    hit = dataclasses.replace(_cell(**ok), collisions=1)
+    assert not hit.passed
+
+
+def test_a_sudden_scene_names_when_its_cat_leaves_the_sofa_and_when_it_sits() -> None:
+    scene = SCENARIOS["sudden_cat_beside"]
+    assert scene.sudden is not None
+    (cat,) = scene.world.movers
+    # at `at` the disc's edge is at the sofa's front face (y = 0.40 m): before it, it is hidden
+    assert cat.position(scene.sudden.at)[1] - cat.radius == pytest.approx(0.40, abs=0.002)
+    assert cat.position(rest_time(scene.world)) == pytest.approx(cat.path[-1])
+    gap = cat.path[-1][1] - cat.radius - 0.12
+    assert 0.003 < gap < 0.02  # outside the 3 mm self-filter, inside the old 2 cm one
+
+
+def test_a_sudden_scene_reports_its_rule() -> None:
+    result = run_scenario(SCENARIOS["sudden_cat_beside"], "reactive")
+    assert result.rest_clearance is not None
+    assert result.appear_clearance is not None
+    assert result.after_required_clearance == pytest.approx(
+        min(0.04, result.rest_clearance - stopping_distance(0.3, scaled_delays(1.0)))
+        - START_TOLERANCE)
+    # where it sits down is farther than the robot needs to stop with the default delays
+    assert result.appear_clearance > stopping_distance(0.3, scaled_delays(1.0))
+
+
+def test_stale_scans_stop_the_robot_on_the_age_of_its_points() -> None:
+    scene = SCENARIOS["stale_scans_wall"]
+    assert scene.scan_fault is not None
+    assert scene.scan_fault.kind == "stale"
+    result = run_episode(scene.world, scene.settings("reactive"), 0, delays=scaled_delays(1.0),
+                         episode=scene.episode(),
+                         engine=lambda w, rng, **kw: FaultyScans(Simulator(w, rng, **kw),
+                                                                 scene.scan_fault))
+    assert result.counters["points_too_old"] > 0
+    trajectory = result.trajectory
+    assert trajectory is not None
+    window = (trajectory.times > scene.scan_fault.start + 0.7) & (
+        trajectory.times < scene.scan_fault.end)
+    xs = trajectory.poses[window, 0]
+    assert xs.size > 0
+    assert float(np.ptp(xs)) < 1e-3
+    assert not result.collisions
 
 
 def _sim() -> Simulator:
@@ -151,6 +220,10 @@ def test_a_bad_scan_fault_is_refused(tmp_path: Path, fault: dict[str, object],
 
 
 @pytest.mark.parametrize(("text", "message"), [
+    ("- {world: w.yaml, tests: t, duration: 1, sudden: {at: 1}}\n", "needs movers"),
+    ("- {world: m.yaml, tests: t, duration: 1, sudden: {at: 1, when: 2}}\n", "unknown keys"),
+    ("- {world: m.yaml, tests: t, duration: 1, sudden: {at: -1}}\n", "sudden.at"),
+    ("- {world: b.yaml, tests: t, duration: 1, sudden: {at: 1}}\n", "mode once"),
     ("- {world: w.yaml, tests: t}\n", "missing 'duration'"),
     ("- {world: w.yaml, tests: t, duration: 1, speed: 3}\n", "unknown keys"),
     ("- {world: nowhere.yaml, tests: t, duration: 1}\n", "nowhere.yaml"),
@@ -161,6 +234,10 @@ def test_a_bad_scan_fault_is_refused(tmp_path: Path, fault: dict[str, object],
 ])
 def test_a_bad_manifest_is_refused(tmp_path: Path, text: str, message: str) -> None:
     (tmp_path / "w.yaml").write_text("circles: [[1, 0, 0.1]]\n", encoding="utf-8")
+    mover = "{shape: circle, radius: 0.1, path: [[1, 1], [1, 0]], speed: 1, mode: %s}"
+    for name, mode in (("m", "once"), ("b", "bounce")):
+        (tmp_path / f"{name}.yaml").write_text(
+            f"circles: [[1, 0, 0.1]]\nmovers: [{mover % mode}]\n", encoding="utf-8")
     (tmp_path / MANIFEST).write_text(text, encoding="utf-8")
     with pytest.raises(ScenarioError, match=message):
         load_scenarios(tmp_path)
