@@ -2,8 +2,9 @@
 
 Every scene of the bundled library with every planner a robot may run: no contact, and the
 clearance kept (``runners.adversarial``: the margin, or the start clearance less 1 mm for a scene
-that starts inside it), in both engines, with the default delays and with twice them. The whole
-matrix costs about 2 minutes of CPU here (docs/adversarial.md), so all of it runs in ``make test``.
+that starts inside it, or, once a sudden obstacle has appeared, the physical floor of the
+``sudden`` rule), in both engines, with the default delays and with twice them. The whole matrix
+costs about 2.5 minutes of CPU here (docs/adversarial.md), so all of it runs in ``make test``.
 
 A cell that fails on this code would be a strict xfail with its reason in ``KNOWN``; there is
 none since seen-occupied cells stay not known free (docs/safety.md, "Never-observed space"), which
