@@ -77,6 +77,6 @@ def test_package_data_declares_every_bundled_file() -> None:
     declared = {p for pattern in _package_data_patterns() for p in PACKAGE.glob(pattern)}
     bundled = {p for p in DATA_DIR.rglob("*")
                if p.is_file() and p.suffix not in (".py", ".pyc") and "__pycache__" not in p.parts}
-    # 150 BARN files, the Intel log, the README, 12 adversarial worlds and their manifest
-    assert len(bundled) == 165
+    # 150 BARN files, the Intel log, the README, 14 adversarial worlds and their manifest
+    assert len(bundled) == 167
     assert sorted(str(p.relative_to(PACKAGE)) for p in bundled - declared) == []
