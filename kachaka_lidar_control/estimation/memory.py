@@ -34,9 +34,11 @@ from __future__ import annotations
 
 import bisect
 import functools
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -44,6 +46,7 @@ import numpy.typing as npt
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.geometry import footprint_distance
 from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, ValidScan
+from kachaka_lidar_control.estimation.kernel import compiled
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -268,6 +271,7 @@ class MotionTrack:
         self._anchors: deque[Anchor] = deque()
         self._times: deque[float] = deque()  # the anchors' times, for bisection
         self._commands: deque[tuple[float, Command]] = deque()  # (effective time, command)
+        self._effective: deque[float] = deque()  # the commands' effective times, for bisection
         self._chain = 0
         self.last_odometry: float | None = None
 
@@ -276,6 +280,7 @@ class MotionTrack:
         self._anchors.clear()
         self._times.clear()
         self._commands.clear()
+        self._effective.clear()
         self.last_odometry = None
 
     def add_odometry(self, pose: Pose2D, stamp: float) -> None:
@@ -304,6 +309,7 @@ class MotionTrack:
             at = self.pose_at(decided)
             self._anchor(Anchor(decided, at.pose, at.error, at.chain))
         self._commands.append((effective, command))
+        self._effective.append(effective)
         self._trim(decided)
 
     def _anchor(self, anchor: Anchor) -> None:
@@ -316,6 +322,7 @@ class MotionTrack:
             self._times.popleft()
         while len(self._commands) > 1 and self._commands[1][0] < now - self.history:
             self._commands.popleft()
+            self._effective.popleft()
 
     def pose_at(self, t: float) -> TrackPose:
         """The pose at ``t`` [s]: the latest anchor at or before ``t`` (the first one for an
@@ -331,8 +338,11 @@ class MotionTrack:
             return TrackPose(anchor.pose, anchor.error, anchor.chain)
         pose, path = anchor.pose, 0.0
         cursor = anchor.time
-        active = Command(0.0, 0.0)
-        for effective, command in self._commands:
+        # the commands effective at or before the anchor only set the active one: start at the
+        # last of them instead of walking the whole history (effective times never decrease)
+        first = bisect.bisect_right(self._effective, cursor)
+        active = self._commands[first - 1][1] if first > 0 else Command(0.0, 0.0)
+        for effective, command in itertools.islice(self._commands, first, None):
             if effective <= cursor:
                 active = command
                 continue
@@ -356,6 +366,44 @@ def _path(command: Command, dt: float) -> float:
 # -- the record of observed space ------------------------------------------------------------------
 
 
+@compiled
+def _mark_ray_cells(grid: Any, ox: Any, oy: Any, cos: Any, sin: Any, steps: Any,
+                    length: Any) -> int:  # pragma: no cover - compiled
+    """Set ``grid[ix, iy]`` for every sample of every ray; return how many fell outside.
+
+    ``ox, oy``: the rays' origin in cells (float32); ``cos, sin``: each ray's direction in cells
+    per metre (float32, ``(R,)``); ``steps``: the sample distances [m] (float32, ``(K,)``);
+    ``length``: each ray's length [m] (float32, ``(R,)``); a ray's samples stop at the first one
+    clamped to its length (the later ones are the same point). Every product and sum is a float32
+    one, as in numpy's float32 expression (no fused multiply-add: numba compiles without
+    fastmath), and the conversion to an index truncates, as numpy's ``astype`` does.
+    """
+    n, m = grid.shape
+    outside = 0
+    for r in range(cos.size):
+        cr, sr, lr = cos[r], sin[r], length[r]
+        for k in range(steps.size):
+            s = min(steps[k], lr)
+            ix = int(ox + s * cr)
+            iy = int(oy + s * sr)
+            if 0 <= ix < n and 0 <= iy < m:
+                grid[ix, iy] = True
+            else:
+                outside += 1
+            if s == lr:  # the later samples are this one again (clamped to the length)
+                break
+    return outside
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) the marking kernel for the types it is called with."""
+    one = np.ones(1, dtype=np.float32)
+    _mark_ray_cells(np.zeros((1, 1), dtype=bool), np.float32(0.0), np.float32(0.0), one, one,
+                    one, one)
+
+
+
+
 class SeenGrid:
     """Cells of the odometry frame that a valid ray has covered since start-up, and the cells
     that held an obstacle point.
@@ -366,9 +414,9 @@ class SeenGrid:
     occupied into known free space. A square window of ``size`` metres around a centre that
     follows the robot: when the robot is more than a quarter of the window from the centre, the
     window moves and keeps what overlaps.
-    Outside the window nothing is known (unseen). :meth:`mark_rays` relies on rays of at most
+    Outside the window nothing is known (unseen). :meth:`mark_rays` expects rays of at most
     ``size / 4`` metres from a point within ``size / 4`` of the centre (the memory sizes the
-    window so), which keeps every sample inside without a test per sample.
+    window so), which keeps every sample inside; one outside raises (the scan is then not used).
     """
 
     def __init__(self, cell: float, size: float = 8.0) -> None:
@@ -411,16 +459,26 @@ class SeenGrid:
         self.grid[ix[inside], iy[inside]] = True
 
     def mark_rays(self, ox: float, oy: float, cos: FloatArray, sin: FloatArray,
-                  s: FloatArray) -> None:
+                  steps: npt.NDArray[np.float32], length: FloatArray) -> None:
         """Mark the cells along rays from ``(ox, oy)`` [m] with directions ``(cos, sin)``
-        (``(R,)``) at distances ``s`` [m] (``(R, K)``) as seen."""
+        (``(R,)``) as seen: one sample at each of ``steps`` [m] (``(K,)``, float32), the samples
+        beyond a ray's ``length`` [m] (``(R,)``) at its length.
+
+        In float32 (enough for cell indices: 8 m at 2 cm), one compiled pass without the
+        ``(R, K)`` temporaries (:func:`_mark_ray_cells`; its arithmetic is the numpy expression
+        ``floor(o / cell + min(step, length) * (direction / cell))`` evaluated in float32).
+
+        Raises:
+            IndexError: when a sample falls outside the window (never, for rays that keep to the
+                class docstring's bounds; the cells of the samples inside are marked).
+        """
         inv = 1.0 / self.cell
-        ix = (np.float32((ox - self.origin[0]) * inv)
-              + s * (cos * inv).astype(np.float32)[:, None]).astype(np.intp)
-        iy = (np.float32((oy - self.origin[1]) * inv)
-              + s * (sin * inv).astype(np.float32)[:, None]).astype(np.intp)
-        # truncation is the floor here: every sample lies inside the window (class docstring)
-        self.grid.ravel()[(ix * self.n + iy).ravel()] = True
+        outside = _mark_ray_cells(
+            self.grid, np.float32((ox - self.origin[0]) * inv),
+            np.float32((oy - self.origin[1]) * inv), (cos * inv).astype(np.float32),
+            (sin * inv).astype(np.float32), steps, length.astype(np.float32))
+        if outside:
+            raise IndexError(f"{outside} ray samples outside the seen grid's window")
 
     def mark_occupied(self, xy: FloatArray) -> None:
         """Mark the cells of the obstacle points ``xy`` [m] (``(N, 2)``, odometry frame) as
@@ -582,13 +640,12 @@ class ObstacleMemory:
         rays = length > 0.0
         if not np.any(rays):
             return
-        # float32 is enough for cell indices (8 m at 2 cm) and halves the work of ~20,000 samples
-        s = np.minimum(self._steps[None, :], length[rays, None].astype(np.float32))
         heading = bearings[rays] + pose.yaw
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
         ox, oy = pose.x + c * self.mount.x, pose.y + sn * self.mount.x  # the laser, in the world
         self.seen_grid.follow(pose.x, pose.y)
-        self.seen_grid.mark_rays(ox, oy, np.cos(heading), np.sin(heading), s)
+        self.seen_grid.mark_rays(ox, oy, np.cos(heading), np.sin(heading), self._steps,
+                                 length[rays])
 
     def points(self, at: TrackPose, before: float) -> tuple[FloatArray, FloatArray]:
         """Remembered points last seen before ``before`` [s] (older than the current scan), in the
@@ -660,3 +717,6 @@ def _swept(v: float, w: float, hold: float, decel: float, angular_decel: float,
     out = np.column_stack((x[grown], y[grown]))
     out.setflags(write=False)
     return out
+
+
+_warm_up()

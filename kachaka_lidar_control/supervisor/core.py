@@ -188,6 +188,8 @@ class Supervisor:
         self.memory = self._new_memory(settings)
         self._scan_time = 0.0     # the current perception's time: its stamp, or its receipt
         self._scan_receipt = 0.0  # when it was received [s]
+        # the track's pose at _scan_time, valid until the track next changes (None: ask it)
+        self._at_scan: TrackPose | None = None
         self._observers: list[DecisionObserver] = []
         self._failed_observers: set[int] = set()
 
@@ -306,6 +308,7 @@ class Supervisor:
         if settings.memory != self.settings.memory or settings.geometry != self.settings.geometry:
             self.memory = self._new_memory(settings)  # forgets what was seen: fail closed
         self.motion.config = settings.motion
+        self._at_scan = None
         self.settings = settings
         self.watchdog.timeout = settings.supervisor.scan_timeout
         self.estimator = Estimator(settings.geometry, filtering=settings.estimation)
@@ -329,6 +332,7 @@ class Supervisor:
         """An odometry sample: the robot's pose [m, rad] in the odometry frame at ``stamp`` [s]
         (the node's clock; the motion since a scan is compensated with it)."""
         self.motion.add_odometry(pose, stamp)
+        self._at_scan = None
 
     def on_scan(self, scan: Scan, now: float) -> Decision:
         """Decide on a newly received scan.
@@ -363,8 +367,8 @@ class Supervisor:
             return self._decide(now, replan=False)
         scan_time = valid.stamp if valid.stamp != 0.0 and math.isfinite(valid.stamp) else now
         try:
-            self.memory.update(valid, perception.points, self.motion.pose_at(scan_time),
-                               scan_time)
+            at_scan = self.motion.pose_at(scan_time)
+            self.memory.update(valid, perception.points, at_scan, scan_time)
         except Exception:  # a scan the memory cannot take is not used at all
             self.count("scan_rejected.memory_error")
             _LOG.exception("obstacle memory failed on a scan; it is treated as invalid")
@@ -372,6 +376,7 @@ class Supervisor:
         self.count("scans_valid")
         self._perception = perception
         self._scan_time, self._scan_receipt = scan_time, now
+        self._at_scan = at_scan
         self.watchdog.feed(now)
         self._receipts.append(now)
         _LOG.debug(
@@ -392,6 +397,7 @@ class Supervisor:
         if self._last_time is not None and now < self._last_time:  # a clock jump
             self.motion.reset()
             self.memory.reset()
+            self._at_scan = None
         age = self.watchdog.age(now)
         stale = self.watchdog.is_stale(now)
         if stale and self._perception is not None:
@@ -432,6 +438,7 @@ class Supervisor:
         self._last_time = now
         self._last_filter = result
         self.motion.add_command(result.command, now)
+        self._at_scan = None
         return Decision(
             result.command, nominal, state, event, perception, age, self._planner_used, result,
             points_age,
@@ -440,7 +447,8 @@ class Supervisor:
     def _compensated_points(self, points: np.ndarray, effect: TrackPose) -> np.ndarray:
         """The scan's and the memory's points in the frame of the pose where the command takes
         effect, each moved towards the body by the uncertainty of the motion since it was seen."""
-        at_scan = self.motion.pose_at(self._scan_time)
+        at_scan = self._at_scan if self._at_scan is not None else self.motion.pose_at(
+            self._scan_time)
         current = relative(effect.pose, compose(at_scan.pose, points)) if points.size else points
         error = relative_error(at_scan, effect.error, effect.chain)
         current = toward_footprint(current, error, KACHAKA_FOOTPRINT) if error > 0 else current
@@ -482,8 +490,10 @@ class Supervisor:
         return result
 
     def _refuse_unobserved(self, result: FilterResult, effect: TrackPose,
-                           refused: bool) -> FilterResult:
-        if self._sweeps_unobserved(result.command, effect):
+                           refused: bool, asked: Command) -> FilterResult:
+        # the command asked for was checked already (or does not turn): the same one again
+        # needs no second check
+        if result.command != asked and self._sweeps_unobserved(result.command, effect):
             result = dataclasses.replace(result, command=STOP_COMMAND, source="stop")
             refused = True
         if not refused:
@@ -534,7 +544,7 @@ class Supervisor:
                 nominal, points, self._last_output, dt, scan_ok=scan_ok, latency=latency
             )
             if effect is not None:
-                result = self._refuse_unobserved(result, effect, refused)
+                result = self._refuse_unobserved(result, effect, refused, nominal)
         except Exception as exc:  # the filter failing must still yield a safe command
             _LOG.exception("velocity filter failed; stopping")
             result = FilterResult(STOP_COMMAND, "stop", True, f"filter error: {exc}")

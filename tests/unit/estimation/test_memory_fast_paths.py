@@ -1,0 +1,115 @@
+"""The fast paths of the scan's bookkeeping give exactly what the plain expressions give
+(docs/performance.md, "After the cut"): the compiled ray marking of the record of observed space,
+and the motion track's pose lookup that starts at the anchor instead of the start of the history.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from kachaka_lidar_control.core.values import Command, Pose2D
+from kachaka_lidar_control.estimation.memory import (
+    MotionConfig,
+    MotionTrack,
+    SeenGrid,
+    TrackPose,
+    _path,
+    integrate,
+)
+
+CELL = 0.02
+STEPS = np.arange(0.0, 1.0 + 1e-9, CELL, dtype=np.float32)
+
+
+def _numpy_marking(grid: SeenGrid, ox: float, oy: float, cos: np.ndarray, sin: np.ndarray,
+                   length: np.ndarray) -> np.ndarray:
+    """The cells the numpy float32 expression marks (the marking before the compiled pass)."""
+    out = np.zeros_like(grid.grid)
+    s = np.minimum(STEPS[None, :], length[:, None].astype(np.float32))
+    inv = 1.0 / grid.cell
+    ix = (np.float32((ox - grid.origin[0]) * inv)
+          + s * (cos * inv).astype(np.float32)[:, None]).astype(np.intp)
+    iy = (np.float32((oy - grid.origin[1]) * inv)
+          + s * (sin * inv).astype(np.float32)[:, None]).astype(np.intp)
+    out.ravel()[(ix * grid.n + iy).ravel()] = True
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_compiled_marking_marks_exactly_the_cells_of_the_numpy_expression(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        grid = SeenGrid(CELL, 6.4)
+        ox, oy = rng.uniform(-1.5, 1.5, 2)
+        heading = rng.uniform(-4.0, 4.0, 400)
+        length = rng.uniform(1e-4, 1.0, 400)
+        length[rng.random(400) < 0.2] = 1.0  # rays that reach the full range
+        length[:10] = STEPS[rng.integers(1, STEPS.size, 10)]  # a length on a sample exactly
+        cos, sin = np.cos(heading), np.sin(heading)
+        want = _numpy_marking(grid, ox, oy, cos, sin, length)
+        grid.mark_rays(ox, oy, cos, sin, STEPS, length)
+        assert np.array_equal(grid.grid, want)
+
+
+def test_samples_outside_the_window_raise_and_mark_only_the_cells_inside() -> None:
+    grid = SeenGrid(CELL, 1.0)  # a window smaller than the rays: against its invariant
+    with pytest.raises(IndexError, match="outside the seen grid"):
+        grid.mark_rays(0.0, 0.0, np.array([1.0]), np.array([0.0]), STEPS, np.array([1.0]))
+    ix = np.nonzero(grid.grid)[0]
+    assert ix.size > 0
+    assert ix.max() == grid.n - 1
+
+
+def _reference_pose_at(track: MotionTrack, t: float) -> TrackPose:
+    """The lookup as it was: every command of the history walked from its start."""
+    anchors, times = list(track._anchors), list(track._times)
+    if not anchors:
+        return TrackPose(Pose2D(), 0.0, track._chain)
+    i = max((k for k, a in enumerate(times) if a <= t), default=-1)
+    anchor = anchors[max(i, 0)]
+    if i < 0:
+        return TrackPose(anchor.pose, anchor.error, anchor.chain)
+    pose, path, cursor, active = anchor.pose, 0.0, anchor.time, Command(0.0, 0.0)
+    for effective, command in track._commands:
+        if effective <= cursor:
+            active = command
+            continue
+        if effective >= t:
+            break
+        pose = integrate(pose, active, effective - cursor)
+        path += _path(active, effective - cursor)
+        cursor, active = effective, command
+    pose = integrate(pose, active, t - cursor)
+    path += _path(active, t - cursor)
+    return TrackPose(pose, anchor.error + track.config.dead_reckoning_error * path, anchor.chain)
+
+
+@pytest.mark.parametrize("odometry", [False, True])
+def test_the_pose_lookup_equals_the_walk_over_the_whole_history(odometry: bool) -> None:
+    rng = np.random.default_rng(5)
+    track = MotionTrack(MotionConfig(), history=2.0)  # short: the history is trimmed too
+    t = 10.0
+    for k in range(400):
+        t += float(rng.choice([0.0, 0.01, 0.025, 0.1]))  # equal times and gaps
+        track.add_command(Command(float(rng.uniform(0, 0.3)), float(rng.uniform(-1, 1))), t)
+        if odometry and k % 7 == 0:
+            track.add_odometry(Pose2D(*rng.uniform(-1, 1, 2), float(rng.uniform(-3, 3))),
+                               t - 0.01)
+        for query in (t - 3.0, t - 0.5, t - 0.06, t, t + 0.06, t + 0.2):
+            got, want = track.pose_at(query), _reference_pose_at(track, query)
+            assert got == want, (k, query)
+    assert len(track._commands) < 400  # the trim ran
+
+
+def test_the_lookup_after_a_reset_is_the_origin() -> None:
+    track = MotionTrack(MotionConfig())
+    track.add_command(Command(0.2, 0.0), 1.0)
+    track.reset()
+    assert track.pose_at(2.0) == TrackPose(Pose2D(), 0.0, 0)
+    track.add_command(Command(0.2, 0.0), 3.0)
+    at = track.pose_at(4.0)
+    assert at.pose.x == pytest.approx(0.2 * (1.0 - MotionConfig().actuation_delay))
+    assert math.isfinite(at.error)
