@@ -35,6 +35,7 @@ from __future__ import annotations
 import bisect
 import functools
 import itertools
+import logging
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -47,6 +48,8 @@ from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.geometry import footprint_distance
 from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, ValidScan
 from kachaka_lidar_control.estimation.kernel import compiled
+
+_LOG = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -538,7 +541,9 @@ class ObstacleMemory:
         self.footprint = footprint
         self.mount = mount
         self._window = 4.0 * (abs(mount.x) + config.seen_range + 0.5)  # see SeenGrid
-        self.seen_grid = SeenGrid(config.seen_cell, self._window)
+        self._grid = SeenGrid(config.seen_cell, self._window)
+        # the last scan's marks, not yet in the grid: (scan, reach, points, pose) or None
+        self._unsettled: tuple[ValidScan, FloatArray, FloatArray, Pose2D] | None = None
         self._xy = np.zeros((0, 2))   # odometry frame [m]
         self._time = np.zeros(0)      # stamp of the scan that last saw it [s]
         self._error = np.zeros(0)     # track error of that scan's pose [m]
@@ -551,17 +556,47 @@ class ObstacleMemory:
     def __len__(self) -> int:
         return int(self._xy.shape[0])
 
+    @property
+    def seen_grid(self) -> SeenGrid:
+        """The record of observed space, with every scan taken so far marked in it."""
+        self.settle()
+        return self._grid
+
+    def settle(self) -> None:
+        """Mark the space the last scan covered in the record of observed space, if not done yet.
+
+        :meth:`update` leaves it for later, so that a decision that does not ask the record
+        (no turn) does not wait for it; every reader of the record (:attr:`seen_grid`,
+        :meth:`unobserved`) and the next :meth:`update` settle first, so nothing ever sees the
+        record without a scan already taken. The node calls it after publishing. A marking that
+        fails (against the window's invariant) forgets the observed space: every turn is then
+        refused until it is observed again (fail closed).
+        """
+        pending, self._unsettled = self._unsettled, None
+        if pending is None:
+            return
+        scan, reach, points, pose = pending
+        try:
+            bearings = np.asarray(self.mount.yaw + scan.angle_min + scan.angle_increment
+                                  * np.arange(scan.ranges.size), dtype=np.float64)
+            self._mark_observed(bearings, reach, pose)
+            self._mark_occupied(scan, reach, points, pose)
+        except Exception:
+            _LOG.exception("marking observed space failed; observed space forgotten")
+            self._grid = SeenGrid(self.config.seen_cell, self._window)
+
     def reset(self) -> None:
         """Forget the points and the observed space (a clock jump, a reconfiguration)."""
         self._xy = np.zeros((0, 2))
         self._time = np.zeros(0)
         self._error = np.zeros(0)
         self._chain = np.zeros(0, dtype=np.int64)
-        self.seen_grid = SeenGrid(self.config.seen_cell, self._window)
+        self._grid = SeenGrid(self.config.seen_cell, self._window)
+        self._unsettled = None
 
     def update(self, scan: ValidScan, points: FloatArray, at: TrackPose, stamp: float) -> None:
         """Take one valid scan: clear what it sees through, remember its near points, mark the
-        space its rays covered.
+        space its rays covered (that last part when it is first needed: :meth:`settle`).
 
         Args:
             scan: the validated scan (its rays decide what is seen through and observed).
@@ -569,13 +604,11 @@ class ObstacleMemory:
             at: the track's pose at the scan's stamp.
             stamp: the scan's time [s] (its stamp, or its receipt when unstamped).
         """
-        bearings = np.asarray(self.mount.yaw + scan.angle_min + scan.angle_increment
-                              * np.arange(scan.ranges.size), dtype=np.float64)
+        self.settle()
         ranges = np.asarray(scan.ranges, dtype=np.float64)
         reach = _reach(ranges, scan.range_min, scan.range_max)
         self._forget(stamp, at, scan, reach)
-        self._mark_observed(bearings, reach, at.pose)
-        self._mark_occupied(scan, reach, points, at.pose)
+        self._unsettled = (scan, reach, points.copy(), at.pose)
         if not self.config.enabled or points.size == 0:
             return
         pts = points[np.all(np.isfinite(points), axis=1)]
@@ -622,7 +655,7 @@ class ObstacleMemory:
                        pose: Pose2D) -> None:
         """Free the occupied cells this scan sees through (by their centres), then mark the
         cells of its obstacle points within ``seen_range`` of the laser as occupied."""
-        grid = self.seen_grid
+        grid = self._grid
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
         ox, oy = pose.x + c * self.mount.x, pose.y + sn * self.mount.x
         ix, iy, centres = grid.occupied_near(ox, oy, self.config.seen_range)
@@ -643,8 +676,8 @@ class ObstacleMemory:
         heading = bearings[rays] + pose.yaw
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
         ox, oy = pose.x + c * self.mount.x, pose.y + sn * self.mount.x  # the laser, in the world
-        self.seen_grid.follow(pose.x, pose.y)
-        self.seen_grid.mark_rays(ox, oy, np.cos(heading), np.sin(heading), self._steps,
+        self._grid.follow(pose.x, pose.y)
+        self._grid.mark_rays(ox, oy, np.cos(heading), np.sin(heading), self._steps,
                                  length[rays])
 
     def points(self, at: TrackPose, before: float) -> tuple[FloatArray, FloatArray]:

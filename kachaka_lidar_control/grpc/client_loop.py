@@ -10,7 +10,8 @@
   that decision too, so the robot's 0.3 s command hold never lapses while the decision is current,
   and a silent LiDAR trips the watchdog exactly as on the node;
 - decide-and-send is one critical section, so the robot receives the decisions in the order they
-  were taken;
+  were taken; the audit records made while deciding are logged and filed after the send
+  (:class:`HeldRecords`), as the node writes them after its publish;
 - with ``on_pose`` (the live view's path, ``run --live``), a third thread long-polls
   ``GetRosOdometry`` and hands each pose to it; the supervisor never sees it.
 
@@ -41,7 +42,7 @@ import logging
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -165,12 +166,16 @@ class ClientLoop:
         config: deadlines and retries.
         clock: the supervisor's time [s] (epoch seconds, like the node's ROS clock).
         on_pose: receives each odometry pose with its receipt time (None: odometry not polled).
+        records: the supervisor's audit sink to hold while deciding and sending (``drive``'s),
+            so that logging and filing a record never delays a command; None: none held.
     """
 
     def __init__(self, target: str, supervisor: Supervisor, config: ClientLoopConfig | None = None,
                  *, clock: Callable[[], float] = time.time,
-                 on_pose: Callable[[Pose2D, float], None] | None = None) -> None:
+                 on_pose: Callable[[Pose2D, float], None] | None = None,
+                 records: HeldRecords | None = None) -> None:
         self.target = target
+        self.records = records
         self.on_pose = on_pose
         self.supervisor = supervisor
         self.config = config or ClientLoopConfig()
@@ -215,16 +220,26 @@ class ClientLoop:
     # -- deciding and sending --------------------------------------------------------------------
 
     def _decide_and_send(self, decide: Callable[[float], Command]) -> None:
+        """Decide and send; then deliver the audit records made meanwhile (``records``) and do
+        the scan's bookkeeping the decision did not need (``Supervisor.settle``): the robot's
+        command does not wait for either."""
         with self._lock:
             if self._stop.is_set():
                 return
+            if self.records is not None:
+                self.records.hold()
             try:
-                command = decide(self.clock())
-            except Exception:  # a failing supervisor must still leave the robot stopped
-                self.stats.supervisor_errors += 1
-                _LOG.exception("supervisor failed on this input; sending a stop")
-                command = STOP_COMMAND
-            self._send(command)
+                try:
+                    command = decide(self.clock())
+                except Exception:  # a failing supervisor must still leave the robot stopped
+                    self.stats.supervisor_errors += 1
+                    _LOG.exception("supervisor failed on this input; sending a stop")
+                    command = STOP_COMMAND
+                self._send(command)
+            finally:
+                if self.records is not None:
+                    self.records.release()
+                self.supervisor.settle()
 
     def _send(self, command: Command) -> None:
         try:
@@ -369,6 +384,34 @@ def _details(error: grpc.RpcError) -> str:
     return (error.details() or "") if isinstance(error, grpc.Call) else str(error)
 
 
+class HeldRecords:
+    """An audit sink that can hold records back: between :meth:`hold` and :meth:`release` the
+    records it receives wait (in order) and are then delivered to ``sinks``; otherwise each is
+    delivered at once. The loop holds them while it decides and sends."""
+
+    def __init__(self, sinks: Sequence[Callable[[AuditRecord], None]]) -> None:
+        self.sinks = list(sinks)
+        self._held: list[AuditRecord] | None = None
+
+    def __call__(self, record: AuditRecord) -> None:
+        if self._held is not None:
+            self._held.append(record)
+            return
+        for sink in self.sinks:
+            sink(record)
+
+    def hold(self) -> None:
+        """Hold the records received from now on."""
+        if self._held is None:
+            self._held = []
+
+    def release(self) -> None:
+        """Deliver the held records, in order, and deliver the next ones at once again."""
+        held, self._held = self._held, None
+        for record in held or ():
+            self(record)
+
+
 def drive(target: str, settings: Settings, *, audit_path: str | Path = "",
           registry: PlannerRegistry | None = None, config: ClientLoopConfig | None = None,
           stop: threading.Event | None = None, live_port: int | None = None) -> int:
@@ -401,13 +444,13 @@ def drive(target: str, settings: Settings, *, audit_path: str | Path = "",
     path = str(audit_path) or settings.node.audit_log
     sink = JsonlAuditSink(path) if path else None
     try:
-        supervisor = build_supervisor(
-            settings, registry=registry,
-            audit=AuditTrail([_log_record] + ([sink] if sink is not None else [])))
+        records = HeldRecords([_log_record] + ([sink] if sink is not None else []))
+        supervisor = build_supervisor(settings, registry=registry, audit=AuditTrail([records]))
         view = start_live_view(live_port, supervisor=supervisor) if live_port else None
         try:
             loop = ClientLoop(target, supervisor, config,
-                              on_pose=view.on_pose if view is not None else None)
+                              on_pose=view.on_pose if view is not None else None,
+                              records=records)
         except BaseException:
             supervisor.close()
             if view is not None:

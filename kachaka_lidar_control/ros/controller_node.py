@@ -204,8 +204,9 @@ class ControllerNode(Node):
     def _publish(self, decide: Callable[[float], Command]) -> None:
         """Publish the decision, or a stop if deciding failed: no exception leaves a callback.
 
-        Audit records made while deciding are written after the command is published: the
-        explanation may wait a few hundred microseconds, the robot should not.
+        Audit records made while deciding are written after the command is published, and the
+        scan's bookkeeping that the decision did not need is done then (``Supervisor.settle``):
+        the explanation may wait a few hundred microseconds, the robot should not.
         """
         self._deferred = []
         try:
@@ -220,6 +221,7 @@ class ControllerNode(Node):
         deferred, self._deferred = self._deferred, None
         for record in deferred:
             self._write_record(record)
+        self.supervisor.settle()
 
     def _on_odom(self, msg: Odometry) -> None:
         self._pose = pose_from_msg(msg.pose.pose)

@@ -385,6 +385,12 @@ class Supervisor:
         )
         return self._decide(now, replan=True)
 
+    def settle(self) -> None:
+        """Do the bookkeeping of the last scan that its decision did not need (marking observed
+        space: ``ObstacleMemory.settle``). Optional: whatever needs it does it first; the node
+        calls this after publishing, so the command does not wait for it."""
+        self.memory.settle()
+
     def on_tick(self, now: float) -> Decision:
         """Control-period tick: evaluate the watchdog and re-issue the current decision."""
         decision = self._decide(now, replan=False)

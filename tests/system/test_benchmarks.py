@@ -101,6 +101,26 @@ def test_bench_latency_matches_every_switch_of_node_and_baseline(tmp_path: Path)
 
 
 @pytest.mark.dds
+def test_profile_stages_times_every_stage_of_the_running_node(tmp_path: Path) -> None:
+    """Each scan of the run has its record, with the stages of the scan path (counts and
+    nesting are checked, never times)."""
+    out = _run_benchmark("benchmarks.profile_stages", "--rates", "40", "--seconds", "1",
+                         "--json", str(tmp_path / "stages.json"))
+    assert "| stage | calls per scan |" in out
+    run = _json(tmp_path / "stages.json")["rates"]["40"]
+    assert len(run["records"]) == 40
+    assert len(run["latency_ms"]) >= 36
+    for record in run["records"]:
+        for stage in ("arrival", "convert", "validate", "estimation", "memory", "machine",
+                      "filter", "publish", "to_publish", "after_publish", "callback"):
+            assert stage in record, (stage, record)
+        wall = {k: v[0] for k, v in record.items()}
+        assert 0 < wall["to_publish"] <= wall["callback"]
+        assert wall["filter"] + wall["machine"] + wall["memory"] < wall["to_publish"]
+        assert record["publish"][2] == 2  # the Twist's construction and the publish
+
+
+@pytest.mark.dds
 def test_latency_side_by_side_measures_both_transports_their_floors_and_the_timer(
     tmp_path: Path,
 ) -> None:

@@ -1,6 +1,7 @@
 """The fast paths of the scan's bookkeeping give exactly what the plain expressions give
 (docs/performance.md, "After the cut"): the compiled ray marking of the record of observed space,
-and the motion track's pose lookup that starts at the anchor instead of the start of the history.
+the motion track's pose lookup that starts at the anchor instead of the start of the history, and
+the marking left until the record is read (``ObstacleMemory.settle``).
 """
 
 from __future__ import annotations
@@ -10,15 +11,23 @@ import math
 import numpy as np
 import pytest
 
-from kachaka_lidar_control.core.values import Command, Pose2D
+from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT, LASER_X, LASER_YAW
+from kachaka_lidar_control.core.values import Command, Pose2D, Scan, ValidScan
+from kachaka_lidar_control.estimation.config import GeometryConfig
 from kachaka_lidar_control.estimation.memory import (
+    LaserMount,
+    MemoryConfig,
     MotionConfig,
     MotionTrack,
+    ObstacleMemory,
     SeenGrid,
     TrackPose,
     _path,
     integrate,
 )
+from kachaka_lidar_control.estimation.perception import Estimator
+from kachaka_lidar_control.estimation.scan import validate_scan
+from kachaka_lidar_control.sim.scenes import SceneSpec, random_scan
 
 CELL = 0.02
 STEPS = np.arange(0.0, 1.0 + 1e-9, CELL, dtype=np.float32)
@@ -113,3 +122,60 @@ def test_the_lookup_after_a_reset_is_the_origin() -> None:
     at = track.pose_at(4.0)
     assert at.pose.x == pytest.approx(0.2 * (1.0 - MotionConfig().actuation_delay))
     assert math.isfinite(at.error)
+
+
+def _memory() -> ObstacleMemory:
+    return ObstacleMemory(MemoryConfig(), KACHAKA_FOOTPRINT, LaserMount(LASER_X, LASER_YAW))
+
+
+def _room(rng: np.random.Generator) -> tuple[ValidScan, np.ndarray]:
+    scan = validate_scan(random_scan(rng, 400, SceneSpec(room_min=0.45, room_max=1.5)))
+    assert isinstance(scan, ValidScan)
+    points = Estimator(GeometryConfig()).update(scan, 0.5).points
+    return scan, points
+
+
+def test_marking_left_for_later_gives_the_grid_marking_at_once_gives() -> None:
+    rng = np.random.default_rng(2)
+    now, later = _memory(), _memory()
+    for k in range(30):
+        scan, points = _room(rng)
+        at = TrackPose(Pose2D(0.02 * k, -0.01 * k, 0.05 * k), 0.0, 0)
+        now.update(scan, points, at, 1.0 + 0.025 * k)
+        now.settle()
+        later.update(scan, points, at, 1.0 + 0.025 * k)  # settled by the next update only
+    assert later._unsettled is not None
+    assert np.array_equal(later.seen_grid.grid, now.seen_grid.grid)  # reading settles
+    assert later._unsettled is None
+    assert np.array_equal(later.seen_grid.occupied, now.seen_grid.occupied)
+    assert np.array_equal(later._xy, now._xy)
+
+
+def test_the_turn_check_sees_the_scan_just_taken() -> None:
+    mem = _memory()
+    body = np.array([[0.5, 0.0]])  # ahead of the laser, within seen_range
+    ahead = Scan.from_fields(np.full(400, 3.0), -math.pi, 2 * math.pi / 400, 0.05, 10.0, 1.0)
+    scan = validate_scan(ahead)
+    assert isinstance(scan, ValidScan)
+    assert mem.unobserved(body, Pose2D())
+    mem.update(scan, np.zeros((0, 2)), TrackPose(Pose2D(), 0.0, 0), 1.0)
+    assert not mem.unobserved(body, Pose2D())  # without an explicit settle
+
+
+def test_a_marking_that_fails_forgets_observed_space(caplog: pytest.LogCaptureFixture) -> None:
+    mem = _memory()
+    rng = np.random.default_rng(4)
+    scan, points = _room(rng)
+    mem.update(scan, points, TrackPose(Pose2D(), 0.0, 0), 1.0)
+    mem.settle()
+    assert mem.seen_grid.grid.any()
+    scan2, points2 = _room(rng)
+    mem.update(scan2, points2, TrackPose(Pose2D(), 0.0, 0), 1.1)
+    mem._grid.mark_rays = _raise  # type: ignore[method-assign]
+    mem.settle()
+    assert not mem.seen_grid.grid.any()  # every turn refused until observed again
+    assert "observed space forgotten" in caplog.text
+
+
+def _raise(*args: object) -> None:
+    raise IndexError("outside")

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from kachaka_lidar_control.core.values import Command, Pose2D, Scan
 from kachaka_lidar_control.estimation.memory import integrate
@@ -52,8 +53,11 @@ def _rooms(rng: np.random.Generator, count: int) -> list[Scan]:
     return [random_scan(rng, RAYS, near if k % 3 == 0 else SceneSpec()) for k in range(count)]
 
 
-def trace(kalman: bool) -> dict[str, Any]:
-    """Run the recorded sequence; return every decision and audit record."""
+def trace(kalman: bool, settle: bool = False) -> dict[str, Any]:
+    """Run the recorded sequence; return every decision and audit record.
+
+    ``settle``: call ``Supervisor.settle`` after every decision, as the node does after its
+    publish (the deferred bookkeeping must not change a later decision either)."""
     settings = Settings.from_parameters({"planner": "reactive", "estimation.kalman": kalman})
     records: list[AuditRecord] = []
     sup = build_supervisor(settings, audit=AuditTrail([records.append]),
@@ -80,6 +84,8 @@ def trace(kalman: bool) -> dict[str, Any]:
             room = dataclasses.replace(room, ranges=np.zeros(RAYS))  # every reading invalid
         scan = dataclasses.replace(room, stamp=t - 0.012)
         d = sup.on_scan(scan, t)
+        if settle:
+            sup.settle()
         decisions.append(_entry("scan", t, d))
         last = d.command
         if k % 4 == 3:  # the 10 Hz republish between scans
@@ -89,9 +95,9 @@ def trace(kalman: bool) -> dict[str, Any]:
             "counters": dict(sorted(sup.counters.items()))}
 
 
-def traces() -> dict[str, Any]:
+def traces(settle: bool = False) -> dict[str, Any]:
     """Both variants: estimation with and without the Kalman filter."""
-    return {"kalman": trace(True), "no_kalman": trace(False)}
+    return {"kalman": trace(True, settle), "no_kalman": trace(False, settle)}
 
 
 def write() -> None:
@@ -118,9 +124,10 @@ def _first_difference(got: list[Any], want: list[Any]) -> str:
     return f"lengths differ: got {len(got)}, want {len(want)}"
 
 
-def test_the_recorded_sequence_gives_the_same_decisions_and_records() -> None:
+@pytest.mark.parametrize("settle", [False, True], ids=["settled-when-read", "settled-after-each"])
+def test_the_recorded_sequence_gives_the_same_decisions_and_records(settle: bool) -> None:
     golden = json.loads(GOLDEN.read_text())
-    got = json.loads(json.dumps(traces()))
+    got = json.loads(json.dumps(traces(settle)))
     for variant in ("kalman", "no_kalman"):
         g, w = got[variant], golden[variant]
         assert g["decisions"] == w["decisions"], _first_difference(g["decisions"],
