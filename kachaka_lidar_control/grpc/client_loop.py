@@ -220,14 +220,15 @@ class ClientLoop:
     # -- deciding and sending --------------------------------------------------------------------
 
     def _decide_and_send(self, decide: Callable[[float], Command]) -> None:
-        """Decide and send; then deliver the audit records made meanwhile (``records``) and do
-        the scan's bookkeeping the decision did not need (``Supervisor.settle``): the robot's
-        command does not wait for either."""
+        """Decide and send; then deliver the audit records made meanwhile (``records``), tell
+        the observers (the live view) and do the scan's bookkeeping the decision did not need
+        (``Supervisor.settle``): the robot's command does not wait for any of them."""
         with self._lock:
             if self._stop.is_set():
                 return
             if self.records is not None:
                 self.records.hold()
+            self.supervisor.hold_observers()
             try:
                 try:
                     command = decide(self.clock())

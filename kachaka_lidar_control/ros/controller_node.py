@@ -205,10 +205,12 @@ class ControllerNode(Node):
         """Publish the decision, or a stop if deciding failed: no exception leaves a callback.
 
         Audit records made while deciding are written after the command is published, and the
-        scan's bookkeeping that the decision did not need is done then (``Supervisor.settle``):
-        the explanation may wait a few hundred microseconds, the robot should not.
+        observers (the live view) and the scan's bookkeeping that the decision did not need
+        follow then (``Supervisor.settle``): the explanation may wait a few hundred
+        microseconds, the robot should not.
         """
         self._deferred = []
+        self.supervisor.hold_observers()
         try:
             command = decide(self._now())
         except Exception:

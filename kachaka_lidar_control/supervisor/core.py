@@ -20,6 +20,8 @@ Invariants:
 - What each state commands is the machine's table (``machine.STATE_MOTION``), not code here.
 - Observers (:meth:`Supervisor.add_observer`, e.g. the live view) only see decisions after they
   are made: they cannot change one, and an observer that raises is logged once and ignored.
+  After :meth:`Supervisor.hold_observers` they see them at the next :meth:`Supervisor.settle`
+  (the node's and the gRPC loop's: once the command is out), in order.
 
 It is assembled from the settings bundle by ``kachaka_lidar_control.settings.build_supervisor``,
 the one place that chooses its parts (registry, command filter, audit trail, clock).
@@ -192,6 +194,8 @@ class Supervisor:
         self._at_scan: TrackPose | None = None
         self._observers: list[DecisionObserver] = []
         self._failed_observers: set[int] = set()
+        # decisions waiting for the observers until settle() (None: observers are told at once)
+        self._held: list[tuple[Decision, Scan | None, float]] | None = None
 
     # -- counters and audit --------------------------------------------------------------------
 
@@ -221,6 +225,12 @@ class Supervisor:
         """Also hand every future decision to ``observer`` (after it is made; see the module
         docstring). It is called on the deciding thread, so it must return at once."""
         self._observers.append(observer)
+
+    def _observe(self, decision: Decision, scan: Scan | None, now: float) -> Decision:
+        if self._held is not None:
+            self._held.append((decision, scan, now))
+            return decision
+        return self._notify(decision, scan, now)
 
     def _notify(self, decision: Decision, scan: Scan | None, now: float) -> Decision:
         for observer in self._observers:
@@ -345,7 +355,7 @@ class Supervisor:
             now: receipt time [s].
         """
         decision = self._on_scan(scan, now)
-        return self._notify(decision, scan, now) if self._observers else decision
+        return self._observe(decision, scan, now) if self._observers else decision
 
     def _on_scan(self, scan: Scan, now: float) -> Decision:
         valid = validate_scan(scan)
@@ -385,16 +395,25 @@ class Supervisor:
         )
         return self._decide(now, replan=True)
 
+    def hold_observers(self) -> None:
+        """Until the next :meth:`settle`, decisions wait for their observers (in order)."""
+        if self._held is None:
+            self._held = []
+
     def settle(self) -> None:
-        """Do the bookkeeping of the last scan that its decision did not need (marking observed
-        space: ``ObstacleMemory.settle``). Optional: whatever needs it does it first; the node
-        calls this after publishing, so the command does not wait for it."""
+        """Do what the last decision did not need: the scan's marking of observed space
+        (``ObstacleMemory.settle``; whatever reads it does it first) and, after
+        :meth:`hold_observers`, telling the observers. The node holds the observers while it
+        decides and calls this after publishing, so the command waits for neither."""
         self.memory.settle()
+        held, self._held = self._held, None
+        for decision, scan, now in held or ():
+            self._notify(decision, scan, now)
 
     def on_tick(self, now: float) -> Decision:
         """Control-period tick: evaluate the watchdog and re-issue the current decision."""
         decision = self._decide(now, replan=False)
-        return self._notify(decision, None, now) if self._observers else decision
+        return self._observe(decision, None, now) if self._observers else decision
 
     # -- the decision --------------------------------------------------------------------------
 
