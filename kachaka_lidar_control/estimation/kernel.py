@@ -33,19 +33,23 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 
 
-def compiled(fn: Callable[..., Any]) -> Any:
+def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True) -> Any:
     """``fn`` compiled by numba, with its machine code cached when there is a place for it.
 
     numba refuses to cache a function when neither the source's ``__pycache__`` nor the user's
     cache directory is writable (a read-only install run by a user without a home); the function
     is then compiled in memory at every start, with a warning, instead of failing the import.
+    ``nogil``: release the GIL while it runs (``@compiled(nogil=False)`` keeps it, for a kernel
+    on the node's scan path, where handing the GIL to another thread can only delay the command).
     """
+    if fn is None:
+        return lambda f: compiled(f, nogil=nogil)
     try:
-        return njit(cache=True, nogil=True)(fn)
+        return njit(cache=True, nogil=nogil)(fn)
     except RuntimeError as exc:
         _LOG.warning("numba cannot cache %s (%s): compiling it at every start",
                      getattr(fn, "__qualname__", fn), exc)
-        return njit(nogil=True)(fn)
+        return njit(nogil=nogil)(fn)
 
 
 @compiled

@@ -369,7 +369,7 @@ def _path(command: Command, dt: float) -> float:
 # -- the record of observed space ------------------------------------------------------------------
 
 
-@compiled
+@compiled(nogil=False)  # 50-100 us on the scan path: keeps the GIL (docs/performance.md)
 def _mark_ray_cells(grid: Any, ox: Any, oy: Any, cos: Any, sin: Any, steps: Any,
                     length: Any) -> int:  # pragma: no cover - compiled
     """Set ``grid[ix, iy]`` for every sample of every ray; return how many fell outside.
