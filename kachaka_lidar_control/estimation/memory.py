@@ -34,9 +34,12 @@ from __future__ import annotations
 
 import bisect
 import functools
+import itertools
+import logging
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -44,6 +47,9 @@ import numpy.typing as npt
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.geometry import footprint_distance
 from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, ValidScan
+from kachaka_lidar_control.estimation.kernel import compiled
+
+_LOG = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -268,6 +274,7 @@ class MotionTrack:
         self._anchors: deque[Anchor] = deque()
         self._times: deque[float] = deque()  # the anchors' times, for bisection
         self._commands: deque[tuple[float, Command]] = deque()  # (effective time, command)
+        self._effective: deque[float] = deque()  # the commands' effective times, for bisection
         self._chain = 0
         self.last_odometry: float | None = None
 
@@ -276,6 +283,7 @@ class MotionTrack:
         self._anchors.clear()
         self._times.clear()
         self._commands.clear()
+        self._effective.clear()
         self.last_odometry = None
 
     def add_odometry(self, pose: Pose2D, stamp: float) -> None:
@@ -304,6 +312,7 @@ class MotionTrack:
             at = self.pose_at(decided)
             self._anchor(Anchor(decided, at.pose, at.error, at.chain))
         self._commands.append((effective, command))
+        self._effective.append(effective)
         self._trim(decided)
 
     def _anchor(self, anchor: Anchor) -> None:
@@ -316,6 +325,7 @@ class MotionTrack:
             self._times.popleft()
         while len(self._commands) > 1 and self._commands[1][0] < now - self.history:
             self._commands.popleft()
+            self._effective.popleft()
 
     def pose_at(self, t: float) -> TrackPose:
         """The pose at ``t`` [s]: the latest anchor at or before ``t`` (the first one for an
@@ -331,8 +341,11 @@ class MotionTrack:
             return TrackPose(anchor.pose, anchor.error, anchor.chain)
         pose, path = anchor.pose, 0.0
         cursor = anchor.time
-        active = Command(0.0, 0.0)
-        for effective, command in self._commands:
+        # the commands effective at or before the anchor only set the active one: start at the
+        # last of them instead of walking the whole history (effective times never decrease)
+        first = bisect.bisect_right(self._effective, cursor)
+        active = self._commands[first - 1][1] if first > 0 else Command(0.0, 0.0)
+        for effective, command in itertools.islice(self._commands, first, None):
             if effective <= cursor:
                 active = command
                 continue
@@ -356,6 +369,44 @@ def _path(command: Command, dt: float) -> float:
 # -- the record of observed space ------------------------------------------------------------------
 
 
+@compiled(nogil=False)  # 50-100 us on the scan path: keeps the GIL (docs/performance.md)
+def _mark_ray_cells(grid: Any, ox: Any, oy: Any, cos: Any, sin: Any, steps: Any,
+                    length: Any) -> int:  # pragma: no cover - compiled
+    """Set ``grid[ix, iy]`` for every sample of every ray; return how many fell outside.
+
+    ``ox, oy``: the rays' origin in cells (float32); ``cos, sin``: each ray's direction in cells
+    per metre (float32, ``(R,)``); ``steps``: the sample distances [m] (float32, ``(K,)``);
+    ``length``: each ray's length [m] (float32, ``(R,)``); a ray's samples stop at the first one
+    clamped to its length (the later ones are the same point). Every product and sum is a float32
+    one, as in numpy's float32 expression (no fused multiply-add: numba compiles without
+    fastmath), and the conversion to an index truncates, as numpy's ``astype`` does.
+    """
+    n, m = grid.shape
+    outside = 0
+    for r in range(cos.size):
+        cr, sr, lr = cos[r], sin[r], length[r]
+        for k in range(steps.size):
+            s = min(steps[k], lr)
+            ix = int(ox + s * cr)
+            iy = int(oy + s * sr)
+            if 0 <= ix < n and 0 <= iy < m:
+                grid[ix, iy] = True
+            else:
+                outside += 1
+            if s == lr:  # the later samples are this one again (clamped to the length)
+                break
+    return outside
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) the marking kernel for the types it is called with."""
+    one = np.ones(1, dtype=np.float32)
+    _mark_ray_cells(np.zeros((1, 1), dtype=bool), np.float32(0.0), np.float32(0.0), one, one,
+                    one, one)
+
+
+
+
 class SeenGrid:
     """Cells of the odometry frame that a valid ray has covered since start-up, and the cells
     that held an obstacle point.
@@ -366,9 +417,9 @@ class SeenGrid:
     occupied into known free space. A square window of ``size`` metres around a centre that
     follows the robot: when the robot is more than a quarter of the window from the centre, the
     window moves and keeps what overlaps.
-    Outside the window nothing is known (unseen). :meth:`mark_rays` relies on rays of at most
+    Outside the window nothing is known (unseen). :meth:`mark_rays` expects rays of at most
     ``size / 4`` metres from a point within ``size / 4`` of the centre (the memory sizes the
-    window so), which keeps every sample inside without a test per sample.
+    window so), which keeps every sample inside; one outside raises (the scan is then not used).
     """
 
     def __init__(self, cell: float, size: float = 8.0) -> None:
@@ -411,16 +462,26 @@ class SeenGrid:
         self.grid[ix[inside], iy[inside]] = True
 
     def mark_rays(self, ox: float, oy: float, cos: FloatArray, sin: FloatArray,
-                  s: FloatArray) -> None:
+                  steps: npt.NDArray[np.float32], length: FloatArray) -> None:
         """Mark the cells along rays from ``(ox, oy)`` [m] with directions ``(cos, sin)``
-        (``(R,)``) at distances ``s`` [m] (``(R, K)``) as seen."""
+        (``(R,)``) as seen: one sample at each of ``steps`` [m] (``(K,)``, float32), the samples
+        beyond a ray's ``length`` [m] (``(R,)``) at its length.
+
+        In float32 (enough for cell indices: 8 m at 2 cm), one compiled pass without the
+        ``(R, K)`` temporaries (:func:`_mark_ray_cells`; its arithmetic is the numpy expression
+        ``floor(o / cell + min(step, length) * (direction / cell))`` evaluated in float32).
+
+        Raises:
+            IndexError: when a sample falls outside the window (never, for rays that keep to the
+                class docstring's bounds; the cells of the samples inside are marked).
+        """
         inv = 1.0 / self.cell
-        ix = (np.float32((ox - self.origin[0]) * inv)
-              + s * (cos * inv).astype(np.float32)[:, None]).astype(np.intp)
-        iy = (np.float32((oy - self.origin[1]) * inv)
-              + s * (sin * inv).astype(np.float32)[:, None]).astype(np.intp)
-        # truncation is the floor here: every sample lies inside the window (class docstring)
-        self.grid.ravel()[(ix * self.n + iy).ravel()] = True
+        outside = _mark_ray_cells(
+            self.grid, np.float32((ox - self.origin[0]) * inv),
+            np.float32((oy - self.origin[1]) * inv), (cos * inv).astype(np.float32),
+            (sin * inv).astype(np.float32), steps, length.astype(np.float32))
+        if outside:
+            raise IndexError(f"{outside} ray samples outside the seen grid's window")
 
     def mark_occupied(self, xy: FloatArray) -> None:
         """Mark the cells of the obstacle points ``xy`` [m] (``(N, 2)``, odometry frame) as
@@ -480,7 +541,9 @@ class ObstacleMemory:
         self.footprint = footprint
         self.mount = mount
         self._window = 4.0 * (abs(mount.x) + config.seen_range + 0.5)  # see SeenGrid
-        self.seen_grid = SeenGrid(config.seen_cell, self._window)
+        self._grid = SeenGrid(config.seen_cell, self._window)
+        # the last scan's marks, not yet in the grid: (scan, reach, points, pose) or None
+        self._unsettled: tuple[ValidScan, FloatArray, FloatArray, Pose2D] | None = None
         self._xy = np.zeros((0, 2))   # odometry frame [m]
         self._time = np.zeros(0)      # stamp of the scan that last saw it [s]
         self._error = np.zeros(0)     # track error of that scan's pose [m]
@@ -493,17 +556,47 @@ class ObstacleMemory:
     def __len__(self) -> int:
         return int(self._xy.shape[0])
 
+    @property
+    def seen_grid(self) -> SeenGrid:
+        """The record of observed space, with every scan taken so far marked in it."""
+        self.settle()
+        return self._grid
+
+    def settle(self) -> None:
+        """Mark the space the last scan covered in the record of observed space, if not done yet.
+
+        :meth:`update` leaves it for later, so that a decision that does not ask the record
+        (no turn) does not wait for it; every reader of the record (:attr:`seen_grid`,
+        :meth:`unobserved`) and the next :meth:`update` settle first, so nothing ever sees the
+        record without a scan already taken. The node calls it after publishing. A marking that
+        fails (against the window's invariant) forgets the observed space: every turn is then
+        refused until it is observed again (fail closed).
+        """
+        pending, self._unsettled = self._unsettled, None
+        if pending is None:
+            return
+        scan, reach, points, pose = pending
+        try:
+            bearings = np.asarray(self.mount.yaw + scan.angle_min + scan.angle_increment
+                                  * np.arange(scan.ranges.size), dtype=np.float64)
+            self._mark_observed(bearings, reach, pose)
+            self._mark_occupied(scan, reach, points, pose)
+        except Exception:
+            _LOG.exception("marking observed space failed; observed space forgotten")
+            self._grid = SeenGrid(self.config.seen_cell, self._window)
+
     def reset(self) -> None:
         """Forget the points and the observed space (a clock jump, a reconfiguration)."""
         self._xy = np.zeros((0, 2))
         self._time = np.zeros(0)
         self._error = np.zeros(0)
         self._chain = np.zeros(0, dtype=np.int64)
-        self.seen_grid = SeenGrid(self.config.seen_cell, self._window)
+        self._grid = SeenGrid(self.config.seen_cell, self._window)
+        self._unsettled = None
 
     def update(self, scan: ValidScan, points: FloatArray, at: TrackPose, stamp: float) -> None:
         """Take one valid scan: clear what it sees through, remember its near points, mark the
-        space its rays covered.
+        space its rays covered (that last part when it is first needed: :meth:`settle`).
 
         Args:
             scan: the validated scan (its rays decide what is seen through and observed).
@@ -511,13 +604,11 @@ class ObstacleMemory:
             at: the track's pose at the scan's stamp.
             stamp: the scan's time [s] (its stamp, or its receipt when unstamped).
         """
-        bearings = np.asarray(self.mount.yaw + scan.angle_min + scan.angle_increment
-                              * np.arange(scan.ranges.size), dtype=np.float64)
+        self.settle()
         ranges = np.asarray(scan.ranges, dtype=np.float64)
         reach = _reach(ranges, scan.range_min, scan.range_max)
         self._forget(stamp, at, scan, reach)
-        self._mark_observed(bearings, reach, at.pose)
-        self._mark_occupied(scan, reach, points, at.pose)
+        self._unsettled = (scan, reach, points.copy(), at.pose)
         if not self.config.enabled or points.size == 0:
             return
         pts = points[np.all(np.isfinite(points), axis=1)]
@@ -564,7 +655,7 @@ class ObstacleMemory:
                        pose: Pose2D) -> None:
         """Free the occupied cells this scan sees through (by their centres), then mark the
         cells of its obstacle points within ``seen_range`` of the laser as occupied."""
-        grid = self.seen_grid
+        grid = self._grid
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
         ox, oy = pose.x + c * self.mount.x, pose.y + sn * self.mount.x
         ix, iy, centres = grid.occupied_near(ox, oy, self.config.seen_range)
@@ -582,13 +673,12 @@ class ObstacleMemory:
         rays = length > 0.0
         if not np.any(rays):
             return
-        # float32 is enough for cell indices (8 m at 2 cm) and halves the work of ~20,000 samples
-        s = np.minimum(self._steps[None, :], length[rays, None].astype(np.float32))
         heading = bearings[rays] + pose.yaw
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
         ox, oy = pose.x + c * self.mount.x, pose.y + sn * self.mount.x  # the laser, in the world
-        self.seen_grid.follow(pose.x, pose.y)
-        self.seen_grid.mark_rays(ox, oy, np.cos(heading), np.sin(heading), s)
+        self._grid.follow(pose.x, pose.y)
+        self._grid.mark_rays(ox, oy, np.cos(heading), np.sin(heading), self._steps,
+                                 length[rays])
 
     def points(self, at: TrackPose, before: float) -> tuple[FloatArray, FloatArray]:
         """Remembered points last seen before ``before`` [s] (older than the current scan), in the
@@ -660,3 +750,6 @@ def _swept(v: float, w: float, hold: float, decel: float, angular_decel: float,
     out = np.column_stack((x[grown], y[grown]))
     out.setflags(write=False)
     return out
+
+
+_warm_up()
