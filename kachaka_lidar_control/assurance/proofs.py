@@ -32,6 +32,7 @@ from typing import Any
 import z3
 
 from kachaka_lidar_control.assurance.properties import PropertyCheck, PropertyResult
+from kachaka_lidar_control.estimation import compensation
 from kachaka_lidar_control.safety import formulas
 from kachaka_lidar_control.safety.config import VelocityFilterConfig
 from kachaka_lidar_control.safety.limits import Limits
@@ -45,7 +46,16 @@ def _real(x: Any) -> Any:
 
 
 class Z3Ops:
-    """:class:`~kachaka_lidar_control.safety.formulas.Ops` on z3 terms."""
+    """:class:`~kachaka_lidar_control.core.numeric.Ops` on z3 terms.
+
+    :meth:`hypot` introduces a fresh real ``r`` defined by ``r >= 0, r^2 = a^2 + b^2`` (z3's
+    nonlinear arithmetic decides that, where it gives up on a square root term); the definitions
+    collect in :attr:`definitions`, which a proof adds to its premises. A proof that uses
+    :meth:`hypot` takes its own instance.
+    """
+
+    def __init__(self) -> None:
+        self.definitions: list[z3.BoolRef] = []
 
     def where(self, cond: Any, a: Any, b: Any) -> Any:
         """``If(cond, a, b)``."""
@@ -76,6 +86,14 @@ class Z3Ops:
         for v in values:
             out = self.min(out, v)
         return out
+
+    def hypot(self, a: Any, b: Any) -> Any:
+        """A fresh ``r`` with ``r >= 0`` and ``r^2 = a^2 + b^2`` (recorded in
+        :attr:`definitions`)."""
+        a, b = _real(a), _real(b)
+        r = z3.FreshReal("hypot")
+        self.definitions += [r >= 0, r * r == a * a + b * b]
+        return r
 
 
 Z3 = Z3Ops()
@@ -441,6 +459,180 @@ def configured_gamma_consistent(
                           result.detail, result.seconds)
 
 
+# -- stale points: point age and motion compensation (estimation/compensation.py) --------------
+
+
+def point_age_is_the_time_since_acquisition() -> PropertyResult:
+    """The running point age is the time since the scan was acquired plus the actuation delay.
+
+    Written from the contract, not the formula: the age is never less than the time since
+    receipt plus the delay, never less than the time since the stamp plus the delay for a stamped
+    scan, and equal to one of those two (so it is the larger: no slack either way).
+    """
+    now, stamp, receipt, delay = z3.Reals("now stamp receipt actuation_delay")
+    unstamped = z3.Bool("unstamped")
+    age = compensation.point_age(Z3, now, stamp, receipt, delay, unstamped)
+    by_receipt = now - receipt + delay
+    by_stamp = now - stamp + delay
+    claim = z3.And(age >= by_receipt, z3.Implies(z3.Not(unstamped), age >= by_stamp),
+                   z3.Or(age == by_receipt, z3.And(z3.Not(unstamped), age == by_stamp)))
+    return prove("point_age_is_the_time_since_acquisition", claim, [],
+                 "age = max(now - stamp, now - receipt) + actuation_delay for a stamped scan and "
+                 "now - receipt + actuation_delay for an unstamped one, for all reals: never "
+                 "younger than the time since acquisition, not older than the later of the two")
+
+
+def motion_consistency_is_exact() -> PropertyResult:
+    """The start-up check accepts exactly the configurations whose derived bounds hold.
+
+    Derived bounds (docs/safety.md, "Point age and motion compensation"): (1) every scan
+    received within the watchdog's window without transport delay, stamped or not, is young
+    enough for the age bound (the bound never shortens ``scan_timeout``); (2) a ``gamma`` that
+    meets the held-command bound for the configured ``latency`` also meets it for the actuation
+    delay (the braking proofs' horizon covers the uncompensated delay).
+    """
+    max_age, timeout, delay, latency, hold, v_max, a_e = z3.Reals(
+        "max_point_age scan_timeout actuation_delay latency command_hold v_max a_e")
+    now, receipt, gamma = z3.Reals("now receipt gamma")
+    unstamped = z3.Bool("unstamped")
+    named = [
+        Premise("parameter_ranges", z3.And(timeout > 0, delay >= 0, latency >= 0, hold >= 0,
+                                           v_max > 0, a_e > 0),
+                "the declared ranges of supervisor.scan_timeout, motion.*, safety.* and Limits"),
+    ]
+    in_window = z3.And(now - receipt >= 0, now - receipt <= timeout)
+    young = compensation.point_age(Z3, now, receipt, receipt, delay, unstamped) <= max_age
+    derived_age = z3.ForAll([now, receipt, unstamped], z3.Implies(in_window, young))
+    derived_delay = z3.ForAll([gamma], z3.Implies(
+        z3.And(gamma > 0, gamma <= formulas.gamma_held_bound(latency + hold, v_max, a_e)),
+        gamma <= formulas.gamma_held_bound(delay + hold, v_max, a_e)))
+    claim = z3.And(
+        compensation.age_bound_covers_watchdog(max_age, timeout, delay) == derived_age,
+        compensation.delay_within_latency(delay, latency) == derived_delay)
+    return prove("motion_consistency_is_exact", claim, [p.term for p in named],
+                 "motion_consistency_violations' two conditions hold exactly when (1) every scan "
+                 "received within scan_timeout is younger than max_point_age and (2) the held-"
+                 "command gamma bound for latency implies the one for actuation_delay, premises "
+                 + ", ".join(p.name for p in named))
+
+
+def prove_steps(name: str, steps: Sequence[tuple[z3.BoolRef, Sequence[z3.BoolRef]]],
+                statement: str) -> PropertyResult:
+    """Prove each ``(claim, premises)`` step in turn; a step may name earlier claims among its
+    premises as lemmas (z3 decides the pieces quickly where the conjunction at once times out).
+    Holds only when every step does."""
+    seconds = 0.0
+    for k, (step, premises) in enumerate(steps):
+        r = prove(name, step, premises, statement)
+        seconds += r.seconds
+        if not r.holds:
+            return PropertyResult(name, r.method, False, f"step {k + 1}: {r.detail}", seconds)
+    return PropertyResult(name, Z3_METHOD, True, statement, seconds)
+
+
+def compensation_covers_the_uncertainty() -> PropertyResult:
+    """A point moved towards the body by the uncertainty is no farther than the true point.
+
+    ``toward_footprint`` (the running formula) lowers the footprint distance by exactly the
+    uncertainty ``e`` (to 0 at most), so for any true position within ``e`` of the estimated one
+    the footprint distance at the current pose is at least the compensated point's: the barrier
+    rows and the clearance at the present pose never overstate it. The footprint distance is
+    written here as the plain Euclidean distance to the rectangle (per-axis excess), not as the
+    formula's nearest-point construction. Three steps: the formula's gap is that distance; the
+    compensated point's distance is ``max(h - e, 0)``; the true point is at least that far.
+    """
+    ops = Z3Ops()
+    x, y, e, tx, ty, xb, xf, hw = z3.Reals("x y e true_x true_y x_back x_front half_width")
+    qx, qy = compensation.toward_footprint(ops, x, y, e, xb, xf, hw)
+    gap = ops.definitions[0].arg(0)  # the formula's hypot of the point's offset
+
+    def offset2(px: z3.ArithRef, py: z3.ArithRef) -> z3.ArithRef:
+        dx = Z3.max(Z3.max(xb - px, 0), px - xf)
+        dy = Z3.max(Z3.max(-hw - py, 0), py - hw)
+        return dx * dx + dy * dy
+
+    h_est, h_true = z3.Reals("h_estimated h_true")
+    named = [
+        Premise("rectangle", z3.And(xb < 0, xf > 0, hw > 0), "KACHAKA_FOOTPRINT"),
+        Premise("uncertainty_non_negative", e >= 0,
+                "relative_error of non-negative errors (relative_error_is_the_motion_between)"),
+        Premise("true_point_within_uncertainty", (tx - x) ** 2 + (ty - y) ** 2 <= e * e,
+                "ASSUMED: the dead-reckoning bound covers the motion since the scan "
+                "(motion.dead_reckoning_error; path_length_bounds_the_motion)"),
+        Premise("distance_1_lipschitz", h_true >= h_est - e,
+                "a distance to a set is 1-Lipschitz (checked by footprint_distance_oracle)"),
+        Premise("distances_defined", z3.And(h_est >= 0, h_est * h_est == offset2(x, y),
+                                            h_true >= 0, h_true * h_true == offset2(tx, ty),
+                                            *ops.definitions),
+                "Euclidean distances (square roots as their definitions)"),
+    ]
+    terms = [p.term for p in named]
+    geometry = [named[0].term, named[1].term, *ops.definitions]
+    drop = Z3.max(gap - e, 0)
+    same_gap = gap == h_est                                  # the formula's gap is h
+    exact_drop = offset2(qx, qy) == drop * drop              # h(q) = max(h - e, 0)
+    steps = [(same_gap, [*geometry, named[4].term]), (exact_drop, [*geometry, named[4].term]),
+             (h_true * h_true >= offset2(qx, qy), [*terms, same_gap, exact_drop])]
+    return prove_steps("compensation_covers_the_uncertainty", steps,
+                       "h(toward_footprint(p, e)) = max(h(p) - e, 0) and h(p_true) >= "
+                       "h(compensated) for every true point within e of p, premises "
+                       + ", ".join(p.name for p in named))
+
+
+def relative_error_is_the_motion_between() -> PropertyResult:
+    """The uncertainty of the motion between two track poses, as the running formulas give it.
+
+    On one dead-reckoning chain both poses carry the anchor's error plus the rate times their
+    path from it (``dead_reckoned_error``), and the motion between them is the path between: its
+    uncertainty is exactly the rate times that path. Across an odometry sample each pose's error
+    bounds its own deviation, so their sum bounds the motion's (triangle inequality), with no slack.
+    """
+    anchor, rate, path_a, path_b, err_a, err_b, dev_a, dev_b = z3.Reals(
+        "anchor_error rate path_a path_b error_a error_b deviation_a deviation_b")
+    a_same = compensation.dead_reckoned_error(anchor, rate, path_a)
+    b_same = compensation.dead_reckoned_error(anchor, rate, path_b)
+    named = [
+        Premise("errors_non_negative", z3.And(anchor >= 0, rate >= 0, path_a >= 0, path_b >= 0,
+                                              err_a >= 0, err_b >= 0),
+                "Anchor errors start at 0 and only grow; dead_reckoning_error >= 0; paths >= 0"),
+        Premise("deviations_within_errors", z3.And(Z3.abs(dev_a) <= err_a,
+                                                   Z3.abs(dev_b) <= err_b),
+                "ASSUMED: a pose's error bounds its deviation (motion.dead_reckoning_error)"),
+    ]
+    same = compensation.relative_error(Z3, True, a_same, b_same)
+    across = compensation.relative_error(Z3, False, err_a, err_b)
+    claim = z3.And(same == rate * Z3.abs(path_b - path_a), Z3.abs(dev_b - dev_a) <= across,
+                   across == err_a + err_b, same >= 0)
+    return prove("relative_error_is_the_motion_between", claim, [p.term for p in named],
+                 "one chain: relative_error = rate * |path between|; across chains: the sum, which "
+                 "bounds the relative deviation; premises " + ", ".join(p.name for p in named))
+
+
+def path_length_bounds_the_motion() -> PropertyResult:
+    """``path_length`` bounds how far a point within the lever moves under ``(v, w)``, tightly.
+
+    A point ``p`` of the body frame (``|p| <= TURN_LEVER``) moves at ``(v - w p_y, w p_x)``
+    relative to the world; over ``dt`` it covers at most ``path_length``; the point at the lever
+    on the side the turn adds to the translation covers exactly that.
+    """
+    v, w, dt, px, py = z3.Reals("v w dt p_x p_y")
+    lever = compensation.TURN_LEVER
+    path = compensation.path_length(Z3, v, w, dt)
+    named = [Premise("point_within_lever", px * px + py * py <= lever * lever,
+                     "ASSUMED for obstacle points: the rotational part of the uncertainty is "
+                     "taken at TURN_LEVER (docs/safety.md, 'Stale points')")]
+    speed2 = (v - w * py) ** 2 + (w * px) ** 2
+    witness_y = z3.If(v * w >= 0, -lever, lever)
+    witness2 = (v - w * witness_y) ** 2
+    claim = z3.And(path >= 0, z3.Implies(dt <= 0, path == 0),
+                   z3.Implies(dt > 0, z3.And(speed2 * dt * dt <= path * path,
+                                             witness2 * dt * dt == path * path)))
+    return prove("path_length_bounds_the_motion", claim, [p.term for p in named],
+                 "|p| <= TURN_LEVER => the point moves at most path_length(v, w, dt), and the "
+                 "point at the lever on the turn's side moves exactly that, premises "
+                 + ", ".join(p.name for p in named))
+
+
 PROOFS: tuple[PropertyCheck, ...] = (
     fallback_within_box,
     fallback_satisfies_barrier,
@@ -457,4 +649,9 @@ PROOFS: tuple[PropertyCheck, ...] = (
     held_command_brakes_in_time,
     barrier_survives_hold,
     configured_gamma_consistent,
+    point_age_is_the_time_since_acquisition,
+    motion_consistency_is_exact,
+    compensation_covers_the_uncertainty,
+    relative_error_is_the_motion_between,
+    path_length_bounds_the_motion,
 )

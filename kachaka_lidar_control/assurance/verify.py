@@ -11,6 +11,9 @@ Groups:
   scan sequences through the real ``Estimator``).
 - ``filter``: the z3 proofs of :mod:`kachaka_lidar_control.assurance.proofs`, the agreement of the
   numpy fallback with the z3 model, and randomized invariants of the whole ``VelocityFilter``.
+- ``age``: stale points: the z3 proofs of the point-age and compensation arithmetic
+  (``estimation/compensation.py``), the node's float evaluation of it on random and adversarial
+  inputs, the start-up consistency check, and the real ``Supervisor`` stopping on old points.
 
 Invariant: a check that raises is reported as not holding (with the exception), never skipped.
 Randomized checks use a fixed seed, so a report is reproducible.
@@ -452,6 +455,138 @@ def filter_invariants(scenes: int = 200) -> PropertyResult:
                           "is not usable")
 
 
+# -- stale points beyond the proofs ------------------------------------------------------------
+
+
+def compensation_floats(samples: int = 4000) -> PropertyResult:
+    """The node's float and array evaluation of the compensation, judged by its contract.
+
+    ``memory.toward_footprint`` on points inside, on and outside the footprint (edges, corners,
+    1e-12 off them) with uncertainties 0, tiny, typical and larger than the distance: every
+    result finite, a point on or inside unchanged, and the footprint distance (the running
+    ``footprint_distance``, a different function) lowered by exactly ``min(e, h)`` within 1e-12.
+    ``memory.point_age`` with stamps 0, NaN, +-inf, ahead of and behind the clock: the age is the
+    time since receipt for an unstamped scan, else the larger of the two ages, plus the delay.
+    """
+    from kachaka_lidar_control.core.geometry import footprint_distance
+    from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT as fp
+    from kachaka_lidar_control.estimation import memory
+
+    rng = np.random.default_rng(14)
+    corners = np.array([[fp.x_back, -fp.half_width], [fp.x_back, fp.half_width],
+                        [fp.x_front, -fp.half_width], [fp.x_front, fp.half_width]])
+    pts = np.concatenate((
+        rng.uniform([-0.6, -0.5], [0.7, 0.5], size=(samples, 2)),
+        corners, corners + 1e-12 * np.sign(corners), corners * 0.5,
+        np.array([[fp.x_front, 0.0], [fp.x_back, 0.0], [0.0, fp.half_width], [0.0, 0.0]])))
+    bad: list[str] = []
+    for err in (0.0, 1e-9, 0.004, 0.05, rng.uniform(0.0, 0.3, pts.shape[0])):
+        moved = memory.toward_footprint(pts, err, fp)
+        h = footprint_distance(pts[:, 0], pts[:, 1], fp)
+        hq = footprint_distance(moved[:, 0], moved[:, 1], fp)
+        want = h - np.minimum(err, h)
+        inside = h == 0.0
+        if not np.all(np.isfinite(moved)):
+            bad.append(f"non-finite result for e={np.max(err):.3g}")
+        if np.any(moved[inside] != pts[inside]):
+            bad.append("a point on or inside the footprint moved")
+        worst = float(np.max(np.abs(hq - want)))
+        if worst > 1e-12:
+            bad.append(f"distance drop off by {worst:.3g} for e={np.max(err):.3g}")
+    cases = 0
+    for _ in range(samples):
+        now = float(rng.uniform(0.0, 100.0))
+        receipt = now - float(rng.uniform(-0.1, 2.0))
+        delay = float(rng.uniform(0.0, 0.2))
+        for stamp in (0.0, math.nan, math.inf, -math.inf, receipt - float(rng.uniform(0, 1)),
+                      receipt + float(rng.uniform(0, 1))):
+            cases += 1
+            got = memory.point_age(now, stamp, receipt, delay)
+            unstamped = stamp == 0.0 or not math.isfinite(stamp)
+            want_age = (now - receipt if unstamped else max(now - stamp, now - receipt)) + delay
+            if got != want_age:
+                bad.append(f"point_age({now}, {stamp}, {receipt}, {delay}) = {got} != {want_age}")
+    return PropertyResult("compensation_floats",
+                          f"{pts.shape[0]} points x 5 uncertainties, {cases} ages (fixed seed)",
+                          not bad, "; ".join(bad[:4]) if bad else
+                          "toward_footprint: finite, inside unchanged, distance lowered by "
+                          "min(e, h) within 1e-12; point_age exact on every stamp kind")
+
+
+def motion_consistency_floats() -> PropertyResult:
+    """``motion_consistency_violations`` (what ``Settings.check`` refuses) on a grid with the
+    floats nearest each boundary: empty exactly when ``actuation_delay <= latency`` and
+    ``max_point_age >= scan_timeout + actuation_delay``, each violation named on its own."""
+    from kachaka_lidar_control.estimation.memory import motion_consistency_violations
+
+    bad: list[str] = []
+    cases = 0
+    for timeout, delay, latency in product((0.2, 0.5, 1.0), (0.0, 0.06, 0.1), (0.06, 0.1, 0.3)):
+        floor = timeout + delay
+        ages = [floor, math.nextafter(floor, 0.0), math.nextafter(floor, 9.0), 0.05, 5.0]
+        lats = [latency, delay, math.nextafter(delay, 0.0), math.nextafter(delay, 9.0)]
+        for age, lat in product(ages, lats):
+            cases += 1
+            got = motion_consistency_violations(age, timeout, delay, lat)
+            want = [delay > lat, age < floor]
+            names = [any("safety.latency" in g for g in got),
+                     any("max_point_age" in g for g in got)]
+            if names != want or len(got) != sum(want):
+                bad.append(f"age={age!r} timeout={timeout} delay={delay} latency={lat!r}: {got}")
+    return PropertyResult("motion_consistency_floats", f"{cases} configurations around the "
+                          "boundaries", not bad, "; ".join(bad[:3]) if bad else
+                          "a configuration is refused exactly when a derived bound fails, "
+                          "naming the parameter it breaks")
+
+
+def old_points_stop(steps: int = 12) -> PropertyResult:
+    """The real ``Supervisor`` gives exactly zero for points older than ``max_point_age``.
+
+    A clear world (every sector far), scans arriving with a constant transport delay (so the
+    lateness monitor and the watchdog accept them) and a tick between scans; transport delays
+    around the bound. Every decision whose points' age (stamp to now, plus the actuation delay,
+    computed here) exceeds ``motion.max_point_age`` must publish exactly zero with source
+    ``stop``; with a delay well under the bound the robot must move (the check is not vacuous).
+    """
+    from kachaka_lidar_control.assurance.exhaustive import _scan_for
+    from kachaka_lidar_control.settings import Settings, build_supervisor
+
+    settings = Settings()
+    motion = settings.motion
+    bound = motion.max_point_age
+    edge = bound - motion.actuation_delay
+    transports = (0.0, 0.04, 0.3, edge - 0.06, edge - 0.05, edge - 1e-6, edge + 1e-6,
+                  edge + 0.01, 1.0, 5.0)
+    bad: list[str] = []
+    stopped = moving = 0
+    for transport in transports:
+        sup = build_supervisor(settings, budget_clock=lambda: 0.0)
+        moved = False
+        for k in range(steps):
+            now = 100.0 + 0.1 * k
+            stamp = now - transport
+            scan = _scan_for(("FAR", "FAR", "FAR"), settings, stamp)
+            for t, decision in ((now, sup.on_scan(scan, now)),
+                                (now + 0.05, sup.on_tick(now + 0.05))):
+                age = t - stamp + motion.actuation_delay
+                if age > bound:
+                    stopped += 1
+                    if not (decision.command.is_zero() and decision.filter is not None
+                            and decision.filter.source == "stop"):
+                        bad.append(f"transport {transport:.6f} s, age {age:.6f} s: "
+                                   f"{decision.command}")
+                elif not decision.command.is_zero():
+                    moved = True
+                    moving += 1
+        if transport + 0.05 + motion.actuation_delay < bound - 0.01 and not moved:
+            bad.append(f"transport {transport} s: never moved (vacuous)")
+    return PropertyResult("old_points_stop", f"{len(transports)} transport delays x {steps} "
+                          "scans and ticks through the real Supervisor", not bad,
+                          "; ".join(bad[:3]) if bad else
+                          f"{stopped} decisions on points older than {bound} s, each exactly zero "
+                          f"(source stop); {moving} moving decisions on younger points")
+
+
 # -- the runner --------------------------------------------------------------------------------
 
 
@@ -464,6 +599,8 @@ def all_checks() -> tuple[Check, ...]:
         footprint_distance,
         footprint_offset,
     )
+    from kachaka_lidar_control.estimation import compensation as comp
+    from kachaka_lidar_control.estimation import memory
     from kachaka_lidar_control.planners.guard import PlannerGuard
     from kachaka_lidar_control.safety import fallback as fb
     from kachaka_lidar_control.safety import formulas as f
@@ -531,6 +668,26 @@ def all_checks() -> tuple[Check, ...]:
           f.gamma_turn_bound)),
         ("filter", "fallback_matches_model", "sampled", fallback_matches_model, fallback_parts),
         ("filter", "filter_invariants", "sampled", filter_invariants, (VelocityFilter.apply,)),
+        ("age", "point_age_is_the_time_since_acquisition", "z3-proof",
+         proofs.point_age_is_the_time_since_acquisition, (memory.point_age, comp.point_age)),
+        ("age", "motion_consistency_is_exact", "z3-proof", proofs.motion_consistency_is_exact,
+         (memory.motion_consistency_violations, comp.delay_within_latency, comp.age_floor,
+          comp.age_bound_covers_watchdog, comp.point_age, f.gamma_held_bound)),
+        ("age", "compensation_covers_the_uncertainty", "z3-proof",
+         proofs.compensation_covers_the_uncertainty,
+         (memory.toward_footprint, comp.toward_footprint)),
+        ("age", "relative_error_is_the_motion_between", "z3-proof",
+         proofs.relative_error_is_the_motion_between,
+         (memory.relative_error, memory.ObstacleMemory.points, memory.MotionTrack.pose_at,
+          comp.relative_error, comp.dead_reckoned_error)),
+        ("age", "path_length_bounds_the_motion", "z3-proof", proofs.path_length_bounds_the_motion,
+         (memory.MotionTrack.pose_at, comp.path_length)),
+        ("age", "compensation_floats", "sampled", compensation_floats,
+         (memory.toward_footprint, memory.point_age, comp.toward_footprint, comp.point_age)),
+        ("age", "motion_consistency_floats", "enumeration", motion_consistency_floats,
+         (memory.motion_consistency_violations,)),
+        ("age", "old_points_stop", "sampled", old_points_stop,
+         (Supervisor.on_scan, Supervisor.on_tick, memory.point_age)),
         ("oracle", "footprint_distance_oracle", "oracle", oracles.footprint_distance_oracle,
          (footprint_distance, footprint_offset)),
         ("oracle", "arc_sweep_oracle", "oracle", oracles.arc_sweep_oracle,

@@ -23,7 +23,8 @@ module keeps what is needed to express every point at the instant the command ta
 
 Pure functions (:func:`point_age`, :func:`compose`, :func:`integrate`,
 :func:`toward_footprint`, :func:`motion_consistency_violations`) carry the arithmetic, so it can be
-checked on its own.
+checked on its own; the point-age and compensation arithmetic itself is written once, over the
+numeric protocol the proofs also evaluate, in :mod:`kachaka_lidar_control.estimation.compensation`.
 
 Invariants: time is injected (every method takes the time [s]); nothing reads a clock or draws a
 random number; a non-finite input never enters the track, the memory or the grid; every
@@ -43,7 +44,9 @@ import numpy.typing as npt
 
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.geometry import footprint_distance
+from kachaka_lidar_control.core.numeric import ARRAY, FLOAT
 from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, ValidScan
+from kachaka_lidar_control.estimation import compensation
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -128,10 +131,8 @@ def point_age(now: float, stamp: float, receipt: float, actuation_delay: float) 
     acquired at its receipt, and the age is never less than ``now - receipt + actuation_delay``
     (a stamp ahead of the node's clock says nothing about the past).
     """
-    since_receipt = now - receipt
-    if stamp == 0.0 or not math.isfinite(stamp):
-        return since_receipt + actuation_delay
-    return max(now - stamp, since_receipt) + actuation_delay
+    unstamped = stamp == 0.0 or not math.isfinite(stamp)
+    return float(compensation.point_age(FLOAT, now, stamp, receipt, actuation_delay, unstamped))
 
 
 def motion_consistency_violations(max_point_age: float, scan_timeout: float,
@@ -146,11 +147,11 @@ def motion_consistency_violations(max_point_age: float, scan_timeout: float,
       silently shortens ``scan_timeout``.
     """
     out: list[str] = []
-    if actuation_delay > latency:
+    if not compensation.delay_within_latency(actuation_delay, latency):
         out.append(f"motion.actuation_delay = {actuation_delay} is above safety.latency = "
                    f"{latency}; allowed: [0, safety.latency] s")
-    floor = scan_timeout + actuation_delay
-    if max_point_age < floor:
+    floor = compensation.age_floor(scan_timeout, actuation_delay)
+    if not compensation.age_bound_covers_watchdog(max_point_age, scan_timeout, actuation_delay):
         out.append(f"motion.max_point_age = {max_point_age} is below scan_timeout + "
                    f"motion.actuation_delay = {floor:.4g} s; allowed: [{floor:.4g}, 5] s")
     return out
@@ -202,13 +203,11 @@ def toward_footprint(xy: FloatArray, distance: FloatArray | float,
     """
     if xy.size == 0:
         return xy
-    cx = np.clip(xy[:, 0], footprint.x_back, footprint.x_front)
-    cy = np.clip(xy[:, 1], -footprint.half_width, footprint.half_width)
-    gx, gy = xy[:, 0] - cx, xy[:, 1] - cy
-    gap = np.hypot(gx, gy)
-    step = np.minimum(np.broadcast_to(np.asarray(distance, dtype=np.float64), gap.shape), gap)
-    scale = np.where(gap > 0.0, (gap - step) / np.where(gap > 0.0, gap, 1.0), 0.0)
-    return np.column_stack((cx + gx * scale, cy + gy * scale))
+    x, y = compensation.toward_footprint(ARRAY, xy[:, 0], xy[:, 1],
+                                         np.asarray(distance, dtype=np.float64),
+                                         footprint.x_back, footprint.x_front,
+                                         footprint.half_width)
+    return np.column_stack((x, y))
 
 
 # -- the motion track ------------------------------------------------------------------------------
@@ -249,9 +248,7 @@ class TrackPose:
 def relative_error(a: TrackPose, b_error: float, b_chain: int) -> float:
     """Uncertainty [m] of the motion between two track poses: on one chain the errors overlap
     (their difference), across an odometry sample they add."""
-    if a.chain == b_chain:
-        return abs(b_error - a.error)
-    return a.error + b_error
+    return float(compensation.relative_error(FLOAT, a.chain == b_chain, a.error, b_error))
 
 
 class MotionTrack:
@@ -343,14 +340,14 @@ class MotionTrack:
             cursor, active = effective, command
         pose = integrate(pose, active, t - cursor)
         path += _path(active, t - cursor)
-        return TrackPose(pose, anchor.error + self.config.dead_reckoning_error * path,
-                         anchor.chain)
+        return TrackPose(pose, compensation.dead_reckoned_error(
+            anchor.error, self.config.dead_reckoning_error, path), anchor.chain)
 
 
 def _path(command: Command, dt: float) -> float:
     """Distance [m] a body point within the turning radius may be displaced: translation plus
     the rotation at a lever of 0.3 m (the Kachaka's turning radius rounded up)."""
-    return (abs(command.linear) + 0.3 * abs(command.angular)) * max(dt, 0.0)
+    return float(compensation.path_length(FLOAT, command.linear, command.angular, dt))
 
 
 # -- the record of observed space ------------------------------------------------------------------
@@ -598,7 +595,7 @@ class ObstacleMemory:
         older = self._time < before
         local = relative(at.pose, self._xy[older])
         same = self._chain[older] == at.chain
-        err = np.where(same, np.abs(at.error - self._error[older]), at.error + self._error[older])
+        err = compensation.relative_error(ARRAY, same, self._error[older], at.error)
         return local, err
 
     def unobserved(self, body_points: FloatArray, at: Pose2D) -> bool:

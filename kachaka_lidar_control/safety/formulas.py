@@ -1,8 +1,9 @@
 """The safety arithmetic, written once: the node runs it on floats and arrays, proofs on z3 terms.
 
-Every formula here takes an :class:`Ops` first: the few operations that Python's operators do
-not give uniformly (a branch, min, max, abs, a conjunction, a minimum over rows). :data:`FLOAT` and
-:data:`ARRAY` are the node's; ``assurance.proofs.Z3`` is the proofs'. ``+ - * /`` and the
+Every formula here takes an :class:`~kachaka_lidar_control.core.numeric.Ops` first: the few
+operations that Python's operators do not give uniformly (a branch, min, max, abs, a conjunction,
+a minimum over rows). ``FLOAT`` and ``ARRAY`` (``core.numeric``) are the node's;
+``assurance.proofs.Z3`` is the proofs'. ``+ - * /`` and the
 comparisons are the operands' own, so a formula is the same text on all three, and changing one
 changes what runs and what is proven together (docs/safety.md#one-source).
 
@@ -18,101 +19,18 @@ point along it. Units: m, s, rad, m/s, rad/s, m/s^2, rad/s^2.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-Num = Any
-"""A float, a numpy array or a z3 arithmetic term (what the formulas compute on)."""
-
-
-class Ops(Protocol):
-    """The operations a formula needs beyond the operators."""
-
-    def where(self, cond: Any, a: Num, b: Num) -> Num:
-        """``a`` where ``cond`` holds, else ``b``."""
-        ...
-
-    def min(self, a: Num, b: Num) -> Num:
-        """The smaller of ``a`` and ``b``."""
-        ...
-
-    def max(self, a: Num, b: Num) -> Num:
-        """The larger of ``a`` and ``b``."""
-        ...
-
-    def abs(self, a: Num) -> Num:
-        """``|a|``."""
-        ...
-
-    def both(self, a: Any, b: Any) -> Any:
-        """``a and b`` for conditions."""
-        ...
-
-    def min_of(self, values: Any, initial: Num) -> Num:
-        """The smallest of ``values`` and ``initial`` (``initial`` when there are none)."""
-        ...
-
-
-class FloatOps:
-    """Python floats (the node's scalar arithmetic)."""
-
-    def where(self, cond: Any, a: Num, b: Num) -> Num:
-        """``a if cond else b``."""
-        return a if cond else b
-
-    def min(self, a: Num, b: Num) -> Num:
-        """``min(a, b)``."""
-        return min(a, b)
-
-    def max(self, a: Num, b: Num) -> Num:
-        """``max(a, b)``."""
-        return max(a, b)
-
-    def abs(self, a: Num) -> Num:
-        """``abs(a)``."""
-        return abs(a)
-
-    def both(self, a: Any, b: Any) -> Any:
-        """``a and b``."""
-        return bool(a) and bool(b)
-
-    def min_of(self, values: Any, initial: Num) -> Num:
-        """``min(values, default=initial)`` folded with ``initial``."""
-        return min([initial, *values])
-
-
-class ArrayOps(FloatOps):
-    """numpy arrays, elementwise (the node's per-row arithmetic)."""
-
-    def where(self, cond: Any, a: Num, b: Num) -> Num:
-        """``numpy.where``."""
-        return np.where(cond, a, b)
-
-    def min(self, a: Num, b: Num) -> Num:
-        """``numpy.minimum``."""
-        return np.minimum(a, b)
-
-    def max(self, a: Num, b: Num) -> Num:
-        """``numpy.maximum``."""
-        return np.maximum(a, b)
-
-    def abs(self, a: Num) -> Num:
-        """``numpy.abs``."""
-        return np.abs(a)
-
-    def both(self, a: Any, b: Any) -> Any:
-        """``numpy.logical_and``."""
-        return np.logical_and(a, b)
-
-    def min_of(self, values: Any, initial: Num) -> Num:
-        """``numpy.min`` with ``initial``, as a Python float."""
-        return float(np.min(values, initial=initial))
-
-
-FLOAT = FloatOps()
-ARRAY = ArrayOps()
-
+# The protocol and the node's two evaluations live in core.numeric (the estimation's point-age
+# arithmetic is written over them too); re-exported here for the kernel's callers.
+from kachaka_lidar_control.core.numeric import ARRAY as ARRAY
+from kachaka_lidar_control.core.numeric import FLOAT as FLOAT
+from kachaka_lidar_control.core.numeric import ArrayOps as ArrayOps
+from kachaka_lidar_control.core.numeric import FloatOps as FloatOps
+from kachaka_lidar_control.core.numeric import Num as Num
+from kachaka_lidar_control.core.numeric import Ops as Ops
 
 # -- the speed box and the fallback -------------------------------------------------------------
 
