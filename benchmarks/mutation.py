@@ -1,8 +1,9 @@
 """Mutation testing of the safety kernel with cosmic-ray; the only test is ``kachaka-lidar verify``.
 
 What it measures: how many mutants of the safety arithmetic (``safety/formulas.py``, the single
-source of the fallback, barrier rows and braking bounds, and ``safety/fallback.py``, the
-fallback that runs on it) the proofs and checks of ``kachaka-lidar verify`` alone kill. A mutant
+source of the fallback, barrier rows and braking bounds; ``safety/fallback.py``, the fallback that
+runs on it; ``estimation/compensation.py``, the point-age and motion-compensation arithmetic) the
+proofs and checks of ``kachaka-lidar verify`` (groups ``filter`` and ``age``) alone kill. A mutant
 is killed when the verify command exits non-zero (or times out); it survives when verify still
 says that every property holds.
 
@@ -32,8 +33,9 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_FILES = ("kachaka_lidar_control/safety/formulas.py",
-                 "kachaka_lidar_control/safety/fallback.py")
-DEFAULT_ONLY = ("filter",)
+                 "kachaka_lidar_control/safety/fallback.py",
+                 "kachaka_lidar_control/estimation/compensation.py")
+DEFAULT_ONLY = ("filter", "age")
 # Bitwise, shift, floor-division and modulo replacements of float arithmetic raise TypeError on
 # the first call (floats and z3 reals support none of them): killed by any test, they say
 # nothing about the checks, so they are filtered out (cr-filter-operators) and not counted.

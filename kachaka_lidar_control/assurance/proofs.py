@@ -397,6 +397,30 @@ def rollout_between_poses() -> PropertyResult:
                  "whole continuous arc, premises " + ", ".join(p.name for p in named))
 
 
+def travel_bound_bounds_body_motion() -> PropertyResult:
+    """``travel_bound`` bounds how far a body point within ``reach`` moves along an arc, tightly.
+
+    Along ``(v, w)`` for ``t`` (arc length ``s = v t``, heading change ``a = w t``) a body point
+    ``p`` (``|p| <= reach``) moves at ``(v - w p_y, w p_x)`` in the body frame's axes, at most
+    ``|v| + |w| reach``; the point at ``reach`` on the side the turn adds to the translation moves
+    exactly that. So ``travel_bound(s, a, reach)`` is the largest displacement, no smaller
+    (sound spacing of ``rollout_poses``) and no larger (no pose wasted).
+    """
+    v, w, t, px, py, reach = z3.Reals("v w t p_x p_y reach")
+    travel = formulas.travel_bound(Z3, v * t, w * t, reach)
+    named = [Premise("point_within_reach", z3.And(reach >= 0, px * px + py * py <= reach * reach),
+                     "reach is the footprint's turning radius (its farthest corner)"),
+             Premise("time_non_negative", t >= 0, "a roll-out runs forward in time")]
+    speed2 = (v - w * py) ** 2 + (w * px) ** 2
+    witness_y = z3.If(v * w >= 0, -reach, reach)
+    claim = z3.And(travel >= 0, speed2 * t * t <= travel * travel,
+                   (v - w * witness_y) ** 2 * t * t == travel * travel)
+    return prove("travel_bound_bounds_body_motion", claim, [p.term for p in named],
+                 "a body point within reach moves at most travel_bound(v t, w t, reach) along the "
+                 "arc, and the point at reach on the turn's side moves exactly that, premises "
+                 + ", ".join(p.name for p in named))
+
+
 def zero_satisfies_every_row() -> PropertyResult:
     """``u = 0`` satisfies every row the filter builds, for every distance."""
     a_v, a_w, gamma, h, margin = z3.Reals("a_v a_w gamma h margin")
@@ -644,6 +668,7 @@ PROOFS: tuple[PropertyCheck, ...] = (
     held_then_braked_approach_stops,
     fallback_stop_within_previous_promise,
     rollout_between_poses,
+    travel_bound_bounds_body_motion,
     zero_satisfies_every_row,
     braking_consistency,
     held_command_brakes_in_time,

@@ -655,6 +655,8 @@ def all_checks() -> tuple[Check, ...]:
          proofs.fallback_stop_within_previous_promise, (fallback_command,)),
         ("filter", "rollout_between_poses", "z3-proof", proofs.rollout_between_poses,
          (rollout_poses, f.travel_bound)),
+        ("filter", "travel_bound_bounds_body_motion", "z3-proof",
+         proofs.travel_bound_bounds_body_motion, (rollout_poses, rollout_clear, f.travel_bound)),
         ("filter", "zero_satisfies_every_row", "z3-proof", proofs.zero_satisfies_every_row,
          (barrier_rows, f.barrier_rhs)),
         ("filter", "braking_consistency", "z3-proof", proofs.braking_consistency,
