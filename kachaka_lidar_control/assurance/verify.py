@@ -340,38 +340,88 @@ def _random_scan(rng: np.random.Generator, stamp: float, threshold: float) -> Va
     if rng.random() < 0.2:  # an obstacle appearing in a random direction
         i = int(rng.integers(0, n))
         ranges[i:i + 8] = rng.uniform(0.05, threshold)
+    if rng.random() < 0.1:  # too close, free, non-finite readings
+        i = int(rng.integers(0, n))
+        ranges[i:i + 4] = rng.choice([0.01, -math.inf, math.inf, math.nan, 20.0], size=4)[
+            :ranges[i:i + 4].size]
     inc = 2.0 * math.pi / n
     return validated(Scan.from_fields(ranges, -math.pi, inc, 0.05, 10.0, stamp))
 
 
+def raw_front_readings(scan: ValidScan, geometry: GeometryConfig) -> list[float]:
+    """The front sector's valid readings [m] of ``scan``, computed here from the raw ranges.
+
+    Independent of the estimator's code (its bearings, masks, kernel and classifier): the robot
+    bearing of each ray is ``atan2`` of the laser angle plus the laser's yaw; a reading is valid
+    when finite within ``[range_min, range_max]`` (REP 117), ``+inf`` is free (``range_max``), and
+    a too-close one (``0 < r < range_min`` or ``-inf``) is an obstacle at ``range_min``; a reading
+    whose point lies inside the footprint rectangle is the robot's own body and is left out (a
+    too-close one too, when ``range_min`` reaches inside the body: not the Kachaka's 0.1 m).
+    """
+    from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT as fp
+
+    out: list[float] = []
+    for i, r in enumerate(np.asarray(scan.ranges, dtype=np.float64).tolist()):
+        theta = scan.angle_min + i * scan.angle_increment + geometry.laser_yaw
+        bearing = math.atan2(math.sin(theta), math.cos(theta))
+        if abs(bearing) > geometry.front_half_angle + 1e-12:
+            continue
+        if r == -math.inf or 0.0 < r < scan.range_min:
+            r = scan.range_min
+        if r == math.inf:
+            out.append(scan.range_max)
+            continue
+        if not (math.isfinite(r) and scan.range_min <= r <= scan.range_max):
+            continue
+        x = geometry.laser_x + r * math.cos(bearing)
+        y = r * math.sin(bearing)
+        if fp.x_back <= x <= fp.x_front and abs(y) <= fp.half_width:
+            continue
+        out.append(r)
+    return out
+
+
 def estimator_front_clear_sound(steps: int = 600) -> PropertyResult:
-    """Random scan sequences through the real ``Estimator`` (Kalman filter, gate, hysteresis)."""
-    rng = np.random.default_rng(20261213)
+    """Random scan sequences through the real ``Estimator``, judged on the raw scan.
+
+    The judge is :func:`raw_front_readings` (not the estimator's distance, which would restate
+    ``classify_front``): with the Kalman filter off, a CLEAR front must have at least
+    ``min_valid_rays`` valid front readings and every one of them farther than the threshold.
+    With the Kalman filter on (the default) the same judge counts, without failing, the CLEAR
+    fronts a raw reading contradicts (smoothing and the outlier gate; the velocity filter works on
+    the raw points), so the figure in docs/safety.md is measured, not assumed.
+    """
     threshold = 1.0
-    estimator = Estimator(GeometryConfig())
+    geometry = GeometryConfig()
     bad: list[str] = []
-    clear = 0
-    raw_below = 0
-    for k in range(steps):
-        if k % 150 == 0:
-            estimator.reset()
-        p = estimator.update(_random_scan(rng, 0.1 * k, threshold), threshold)
-        if p.classes.front is SectorClass.CLEAR:
-            clear += 1
-            if not p.sectors.front > threshold:
-                bad.append(f"scan {k}: CLEAR with front {p.sectors.front!r}")
-            measured = p.measured.front if p.measured is not None else p.raw.front
-            raw_below += not measured > threshold
-    # Not a failure, but worth seeing: the Kalman filter and the outlier gate can call a front
-    # CLEAR while this scan's own minimum is just below the threshold. The velocity filter works
-    # on the raw points, so it still stops for that obstacle.
-    note = (f"; {raw_below} of them had this scan's measured front <= threshold (Kalman "
-            "smoothing / outlier gate; the velocity filter uses the raw points)")
+    clear = {False: 0, True: 0}
+    contradicted = {False: 0, True: 0}
+    for kalman in (False, True):
+        rng = np.random.default_rng(20261213)
+        estimator = Estimator(geometry, filtering=SectorFilterConfig(kalman=kalman))
+        for k in range(steps):
+            if k % 150 == 0:
+                estimator.reset()
+            scan = _random_scan(rng, 0.1 * k, threshold)
+            p = estimator.update(scan, threshold)
+            if p.classes.front is not SectorClass.CLEAR:
+                continue
+            clear[kalman] += 1
+            front = raw_front_readings(scan, geometry)
+            wrong = len(front) < geometry.min_valid_rays or min(front) <= threshold
+            contradicted[kalman] += wrong
+            if wrong and not kalman:
+                bad.append(f"scan {k}: CLEAR with {len(front)} valid front readings, nearest "
+                           f"{min(front, default=math.nan):.4f} m")
     return PropertyResult("estimator_front_clear_sound",
-                          f"{steps} random scans through the real Estimator (fixed seed)",
-                          not bad and clear > 0, "; ".join(bad[:5]) if bad else
-                          f"{clear} CLEAR fronts, each with the classified front distance > "
-                          f"threshold ({threshold} m){note if raw_below else ''}")
+                          f"{steps} random scans through the real Estimator, Kalman off and on "
+                          "(fixed seed), judged on the raw front readings",
+                          not bad and clear[False] > 0, "; ".join(bad[:5]) if bad else
+                          f"Kalman off: {clear[False]} CLEAR fronts, each with >= min_valid_rays "
+                          f"valid front readings all farther than {threshold} m; Kalman on: "
+                          f"{contradicted[True]} of {clear[True]} CLEAR fronts had a raw front "
+                          "reading <= threshold (smoothing / outlier gate; not a failure: the "
+                          "velocity filter uses the raw points)")
 
 
 # -- filter checks beyond the proofs -----------------------------------------------------------

@@ -145,3 +145,23 @@ def test_the_old_points_check_catches_a_supervisor_that_ignores_age(
     monkeypatch.setattr(core, "point_age", lambda now, stamp, receipt, delay: 0.0)
     result = old_points_stop()
     assert not result.holds
+
+
+def test_the_estimator_judge_is_the_raw_scan(monkeypatch: pytest.MonkeyPatch) -> None:
+    # estimator_front_clear_sound judges CLEAR on the raw front readings, not on the estimator's
+    # own distance: a classifier that calls a front CLEAR 0.3 m too early is caught, even though
+    # the distance it reports is its own.
+    from kachaka_lidar_control.assurance import verify
+    from kachaka_lidar_control.estimation import perception
+
+    assert verify.estimator_front_clear_sound(steps=300).holds
+    real = perception.classify_front
+
+    def early(distance: float, count: int, threshold: float, min_valid: int,
+              enter_margin: float = 0.0) -> perception.SectorClass:
+        return real(distance, count, threshold - 0.3, min_valid, enter_margin)
+
+    monkeypatch.setattr(perception, "classify_front", early)
+    result = verify.estimator_front_clear_sound(steps=300)
+    assert not result.holds
+    assert "valid front readings" in result.detail
