@@ -625,11 +625,14 @@ def relative_error_is_the_motion_between() -> PropertyResult:
     ]
     same = compensation.relative_error(Z3, True, a_same, b_same)
     across = compensation.relative_error(Z3, False, err_a, err_b)
+    from_odometry = compensation.dead_reckoned_error(0, rate, path_a)  # an exact anchor
     claim = z3.And(same == rate * Z3.abs(path_b - path_a), Z3.abs(dev_b - dev_a) <= across,
-                   across == err_a + err_b, same >= 0)
+                   across == err_a + err_b, same >= 0, from_odometry == rate * path_a,
+                   a_same >= anchor)
     return prove("relative_error_is_the_motion_between", claim, [p.term for p in named],
-                 "one chain: relative_error = rate * |path between|; across chains: the sum, which "
-                 "bounds the relative deviation; premises " + ", ".join(p.name for p in named))
+                 "from an odometry anchor the error is rate * path and never shrinks; one chain: "
+                 "relative_error = rate * |path between|; across chains: the sum, which bounds "
+                 "the relative deviation; premises " + ", ".join(p.name for p in named))
 
 
 def path_length_bounds_the_motion() -> PropertyResult:
@@ -639,21 +642,25 @@ def path_length_bounds_the_motion() -> PropertyResult:
     relative to the world; over ``dt`` it covers at most ``path_length``; the point at the lever
     on the side the turn adds to the translation covers exactly that.
     """
+    from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
+
     v, w, dt, px, py = z3.Reals("v w dt p_x p_y")
     lever = compensation.TURN_LEVER
     path = compensation.path_length(Z3, v, w, dt)
+    covers_body = _real(lever) >= _real(KACHAKA_FOOTPRINT.turning_radius)
     named = [Premise("point_within_lever", px * px + py * py <= lever * lever,
                      "ASSUMED for obstacle points: the rotational part of the uncertainty is "
                      "taken at TURN_LEVER (docs/safety.md, 'Stale points')")]
     speed2 = (v - w * py) ** 2 + (w * px) ** 2
     witness_y = z3.If(v * w >= 0, -lever, lever)
     witness2 = (v - w * witness_y) ** 2
-    claim = z3.And(path >= 0, z3.Implies(dt <= 0, path == 0),
+    claim = z3.And(covers_body, path >= 0, z3.Implies(dt <= 0, path == 0),
                    z3.Implies(dt > 0, z3.And(speed2 * dt * dt <= path * path,
                                              witness2 * dt * dt == path * path)))
     return prove("path_length_bounds_the_motion", claim, [p.term for p in named],
-                 "|p| <= TURN_LEVER => the point moves at most path_length(v, w, dt), and the "
-                 "point at the lever on the turn's side moves exactly that, premises "
+                 "TURN_LEVER covers the body (>= its turning radius); |p| <= TURN_LEVER => the "
+                 "point moves at most path_length(v, w, dt), and the point at the lever on the "
+                 "turn's side moves exactly that, premises "
                  + ", ".join(p.name for p in named))
 
 
