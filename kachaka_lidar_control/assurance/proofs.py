@@ -239,6 +239,29 @@ def fallback_scale_is_the_largest() -> PropertyResult:
                  "larger: the fallback keeps as much of the nominal as its constraints allow")
 
 
+def component_scale_is_the_largest() -> PropertyResult:
+    """Each component's factor is the largest in ``[0, 1]`` that keeps it inside its window.
+
+    Written from ``component_scale``'s contract: ``s`` in ``[0, 1]``; a positive component may
+    grow to ``max(high, 0)``, a negative one to ``min(low, 0)`` (stopping is always allowed); any
+    ``s'`` in ``[0, 1]`` meeting that is at most ``s``, for every value and window. (The fallback
+    takes the minimum of these with the barrier's factor, so a component factor above 1 would be
+    hidden there: this property judges the formula on its own.)
+    """
+    value, low, high, s2 = z3.Reals("value low high s_other")
+    scale = formulas.component_scale(Z3, value, low, high)
+
+    def admissible(k: z3.ArithRef) -> z3.BoolRef:
+        return z3.And(k >= 0, k <= 1, z3.Implies(value > 0, k * value <= Z3.max(high, 0)),
+                      z3.Implies(value < 0, k * value >= Z3.min(low, 0)))
+
+    claim = z3.And(admissible(scale), z3.Implies(admissible(s2), s2 <= scale))
+    return prove("component_scale_is_the_largest", claim, [low <= high],
+                 "component_scale(value, low, high) is in [0, 1], keeps s * value within "
+                 "[min(low, 0), max(high, 0)] and no such factor is larger, for all reals with "
+                 "low <= high")
+
+
 def gamma_bounds_are_tight() -> PropertyResult:
     """Each running ``gamma`` bound is the largest that works: above it a motion breaks it.
 
@@ -668,6 +691,7 @@ PROOFS: tuple[PropertyCheck, ...] = (
     fallback_within_box,
     fallback_satisfies_barrier,
     fallback_scale_is_the_largest,
+    component_scale_is_the_largest,
     gamma_bounds_are_tight,
     arc_extent_is_the_braked_motion,
     barrier_row_allows_exactly_the_barrier_rate,

@@ -688,6 +688,8 @@ def all_checks() -> tuple[Check, ...]:
          (*fallback_parts, barrier_rows, f.barrier_rhs)),
         ("filter", "fallback_scale_is_the_largest", "z3-proof",
          proofs.fallback_scale_is_the_largest, fallback_parts),
+        ("filter", "component_scale_is_the_largest", "z3-proof",
+         proofs.component_scale_is_the_largest, (fb.component_scale, f.component_scale)),
         ("filter", "gamma_bounds_are_tight", "z3-proof", proofs.gamma_bounds_are_tight,
          (braking_consistency_violations, f.gamma_comfort_bound, f.gamma_held_bound,
           f.gamma_turn_bound)),
