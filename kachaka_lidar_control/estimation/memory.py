@@ -23,7 +23,8 @@ module keeps what is needed to express every point at the instant the command ta
 
 Pure functions (:func:`point_age`, :func:`compose`, :func:`integrate`,
 :func:`toward_footprint`, :func:`motion_consistency_violations`) carry the arithmetic, so it can be
-checked on its own.
+checked on its own; the point-age and compensation arithmetic itself is written once, over the
+numeric protocol the proofs also evaluate, in :mod:`kachaka_lidar_control.estimation.compensation`.
 
 Invariants: time is injected (every method takes the time [s]); nothing reads a clock or draws a
 random number; a non-finite input never enters the track, the memory or the grid; every
@@ -34,16 +35,24 @@ from __future__ import annotations
 
 import bisect
 import functools
+import itertools
+import logging
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.geometry import footprint_distance
+from kachaka_lidar_control.core.numeric import ARRAY, FLOAT
 from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, ValidScan
+from kachaka_lidar_control.estimation import compensation
+from kachaka_lidar_control.estimation.kernel import compiled
+
+_LOG = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -128,10 +137,8 @@ def point_age(now: float, stamp: float, receipt: float, actuation_delay: float) 
     acquired at its receipt, and the age is never less than ``now - receipt + actuation_delay``
     (a stamp ahead of the node's clock says nothing about the past).
     """
-    since_receipt = now - receipt
-    if stamp == 0.0 or not math.isfinite(stamp):
-        return since_receipt + actuation_delay
-    return max(now - stamp, since_receipt) + actuation_delay
+    unstamped = stamp == 0.0 or not math.isfinite(stamp)
+    return float(compensation.point_age(FLOAT, now, stamp, receipt, actuation_delay, unstamped))
 
 
 def motion_consistency_violations(max_point_age: float, scan_timeout: float,
@@ -146,11 +153,11 @@ def motion_consistency_violations(max_point_age: float, scan_timeout: float,
       silently shortens ``scan_timeout``.
     """
     out: list[str] = []
-    if actuation_delay > latency:
+    if not compensation.delay_within_latency(actuation_delay, latency):
         out.append(f"motion.actuation_delay = {actuation_delay} is above safety.latency = "
                    f"{latency}; allowed: [0, safety.latency] s")
-    floor = scan_timeout + actuation_delay
-    if max_point_age < floor:
+    floor = compensation.age_floor(scan_timeout, actuation_delay)
+    if not compensation.age_bound_covers_watchdog(max_point_age, scan_timeout, actuation_delay):
         out.append(f"motion.max_point_age = {max_point_age} is below scan_timeout + "
                    f"motion.actuation_delay = {floor:.4g} s; allowed: [{floor:.4g}, 5] s")
     return out
@@ -202,13 +209,11 @@ def toward_footprint(xy: FloatArray, distance: FloatArray | float,
     """
     if xy.size == 0:
         return xy
-    cx = np.clip(xy[:, 0], footprint.x_back, footprint.x_front)
-    cy = np.clip(xy[:, 1], -footprint.half_width, footprint.half_width)
-    gx, gy = xy[:, 0] - cx, xy[:, 1] - cy
-    gap = np.hypot(gx, gy)
-    step = np.minimum(np.broadcast_to(np.asarray(distance, dtype=np.float64), gap.shape), gap)
-    scale = np.where(gap > 0.0, (gap - step) / np.where(gap > 0.0, gap, 1.0), 0.0)
-    return np.column_stack((cx + gx * scale, cy + gy * scale))
+    x, y = compensation.toward_footprint(ARRAY, xy[:, 0], xy[:, 1],
+                                         np.asarray(distance, dtype=np.float64),
+                                         footprint.x_back, footprint.x_front,
+                                         footprint.half_width)
+    return np.column_stack((x, y))
 
 
 # -- the motion track ------------------------------------------------------------------------------
@@ -249,9 +254,7 @@ class TrackPose:
 def relative_error(a: TrackPose, b_error: float, b_chain: int) -> float:
     """Uncertainty [m] of the motion between two track poses: on one chain the errors overlap
     (their difference), across an odometry sample they add."""
-    if a.chain == b_chain:
-        return abs(b_error - a.error)
-    return a.error + b_error
+    return float(compensation.relative_error(FLOAT, a.chain == b_chain, a.error, b_error))
 
 
 class MotionTrack:
@@ -268,6 +271,7 @@ class MotionTrack:
         self._anchors: deque[Anchor] = deque()
         self._times: deque[float] = deque()  # the anchors' times, for bisection
         self._commands: deque[tuple[float, Command]] = deque()  # (effective time, command)
+        self._effective: deque[float] = deque()  # the commands' effective times, for bisection
         self._chain = 0
         self.last_odometry: float | None = None
 
@@ -276,6 +280,7 @@ class MotionTrack:
         self._anchors.clear()
         self._times.clear()
         self._commands.clear()
+        self._effective.clear()
         self.last_odometry = None
 
     def add_odometry(self, pose: Pose2D, stamp: float) -> None:
@@ -304,6 +309,7 @@ class MotionTrack:
             at = self.pose_at(decided)
             self._anchor(Anchor(decided, at.pose, at.error, at.chain))
         self._commands.append((effective, command))
+        self._effective.append(effective)
         self._trim(decided)
 
     def _anchor(self, anchor: Anchor) -> None:
@@ -316,6 +322,7 @@ class MotionTrack:
             self._times.popleft()
         while len(self._commands) > 1 and self._commands[1][0] < now - self.history:
             self._commands.popleft()
+            self._effective.popleft()
 
     def pose_at(self, t: float) -> TrackPose:
         """The pose at ``t`` [s]: the latest anchor at or before ``t`` (the first one for an
@@ -331,8 +338,11 @@ class MotionTrack:
             return TrackPose(anchor.pose, anchor.error, anchor.chain)
         pose, path = anchor.pose, 0.0
         cursor = anchor.time
-        active = Command(0.0, 0.0)
-        for effective, command in self._commands:
+        # the commands effective at or before the anchor only set the active one: start at the
+        # last of them instead of walking the whole history (effective times never decrease)
+        first = bisect.bisect_right(self._effective, cursor)
+        active = self._commands[first - 1][1] if first > 0 else Command(0.0, 0.0)
+        for effective, command in itertools.islice(self._commands, first, None):
             if effective <= cursor:
                 active = command
                 continue
@@ -343,17 +353,55 @@ class MotionTrack:
             cursor, active = effective, command
         pose = integrate(pose, active, t - cursor)
         path += _path(active, t - cursor)
-        return TrackPose(pose, anchor.error + self.config.dead_reckoning_error * path,
-                         anchor.chain)
+        return TrackPose(pose, compensation.dead_reckoned_error(
+            anchor.error, self.config.dead_reckoning_error, path), anchor.chain)
 
 
 def _path(command: Command, dt: float) -> float:
     """Distance [m] a body point within the turning radius may be displaced: translation plus
     the rotation at a lever of 0.3 m (the Kachaka's turning radius rounded up)."""
-    return (abs(command.linear) + 0.3 * abs(command.angular)) * max(dt, 0.0)
+    return float(compensation.path_length(FLOAT, command.linear, command.angular, dt))
 
 
 # -- the record of observed space ------------------------------------------------------------------
+
+
+@compiled(nogil=False)  # 50-100 us on the scan path: keeps the GIL (docs/performance.md)
+def _mark_ray_cells(grid: Any, ox: Any, oy: Any, cos: Any, sin: Any, steps: Any,
+                    length: Any) -> int:  # pragma: no cover - compiled
+    """Set ``grid[ix, iy]`` for every sample of every ray; return how many fell outside.
+
+    ``ox, oy``: the rays' origin in cells (float32); ``cos, sin``: each ray's direction in cells
+    per metre (float32, ``(R,)``); ``steps``: the sample distances [m] (float32, ``(K,)``);
+    ``length``: each ray's length [m] (float32, ``(R,)``); a ray's samples stop at the first one
+    clamped to its length (the later ones are the same point). Every product and sum is a float32
+    one, as in numpy's float32 expression (no fused multiply-add: numba compiles without
+    fastmath), and the conversion to an index truncates, as numpy's ``astype`` does.
+    """
+    n, m = grid.shape
+    outside = 0
+    for r in range(cos.size):
+        cr, sr, lr = cos[r], sin[r], length[r]
+        for k in range(steps.size):
+            s = min(steps[k], lr)
+            ix = int(ox + s * cr)
+            iy = int(oy + s * sr)
+            if 0 <= ix < n and 0 <= iy < m:
+                grid[ix, iy] = True
+            else:
+                outside += 1
+            if s == lr:  # the later samples are this one again (clamped to the length)
+                break
+    return outside
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) the marking kernel for the types it is called with."""
+    one = np.ones(1, dtype=np.float32)
+    _mark_ray_cells(np.zeros((1, 1), dtype=bool), np.float32(0.0), np.float32(0.0), one, one,
+                    one, one)
+
+
 
 
 class SeenGrid:
@@ -366,9 +414,9 @@ class SeenGrid:
     occupied into known free space. A square window of ``size`` metres around a centre that
     follows the robot: when the robot is more than a quarter of the window from the centre, the
     window moves and keeps what overlaps.
-    Outside the window nothing is known (unseen). :meth:`mark_rays` relies on rays of at most
+    Outside the window nothing is known (unseen). :meth:`mark_rays` expects rays of at most
     ``size / 4`` metres from a point within ``size / 4`` of the centre (the memory sizes the
-    window so), which keeps every sample inside without a test per sample.
+    window so), which keeps every sample inside; one outside raises (the scan is then not used).
     """
 
     def __init__(self, cell: float, size: float = 8.0) -> None:
@@ -411,16 +459,26 @@ class SeenGrid:
         self.grid[ix[inside], iy[inside]] = True
 
     def mark_rays(self, ox: float, oy: float, cos: FloatArray, sin: FloatArray,
-                  s: FloatArray) -> None:
+                  steps: npt.NDArray[np.float32], length: FloatArray) -> None:
         """Mark the cells along rays from ``(ox, oy)`` [m] with directions ``(cos, sin)``
-        (``(R,)``) at distances ``s`` [m] (``(R, K)``) as seen."""
+        (``(R,)``) as seen: one sample at each of ``steps`` [m] (``(K,)``, float32), the samples
+        beyond a ray's ``length`` [m] (``(R,)``) at its length.
+
+        In float32 (enough for cell indices: 8 m at 2 cm), one compiled pass without the
+        ``(R, K)`` temporaries (:func:`_mark_ray_cells`; its arithmetic is the numpy expression
+        ``floor(o / cell + min(step, length) * (direction / cell))`` evaluated in float32).
+
+        Raises:
+            IndexError: when a sample falls outside the window (never, for rays that keep to the
+                class docstring's bounds; the cells of the samples inside are marked).
+        """
         inv = 1.0 / self.cell
-        ix = (np.float32((ox - self.origin[0]) * inv)
-              + s * (cos * inv).astype(np.float32)[:, None]).astype(np.intp)
-        iy = (np.float32((oy - self.origin[1]) * inv)
-              + s * (sin * inv).astype(np.float32)[:, None]).astype(np.intp)
-        # truncation is the floor here: every sample lies inside the window (class docstring)
-        self.grid.ravel()[(ix * self.n + iy).ravel()] = True
+        outside = _mark_ray_cells(
+            self.grid, np.float32((ox - self.origin[0]) * inv),
+            np.float32((oy - self.origin[1]) * inv), (cos * inv).astype(np.float32),
+            (sin * inv).astype(np.float32), steps, length.astype(np.float32))
+        if outside:
+            raise IndexError(f"{outside} ray samples outside the seen grid's window")
 
     def mark_occupied(self, xy: FloatArray) -> None:
         """Mark the cells of the obstacle points ``xy`` [m] (``(N, 2)``, odometry frame) as
@@ -480,7 +538,9 @@ class ObstacleMemory:
         self.footprint = footprint
         self.mount = mount
         self._window = 4.0 * (abs(mount.x) + config.seen_range + 0.5)  # see SeenGrid
-        self.seen_grid = SeenGrid(config.seen_cell, self._window)
+        self._grid = SeenGrid(config.seen_cell, self._window)
+        # the last scan's marks, not yet in the grid: (scan, reach, points, pose) or None
+        self._unsettled: tuple[ValidScan, FloatArray, FloatArray, Pose2D] | None = None
         self._xy = np.zeros((0, 2))   # odometry frame [m]
         self._time = np.zeros(0)      # stamp of the scan that last saw it [s]
         self._error = np.zeros(0)     # track error of that scan's pose [m]
@@ -493,17 +553,47 @@ class ObstacleMemory:
     def __len__(self) -> int:
         return int(self._xy.shape[0])
 
+    @property
+    def seen_grid(self) -> SeenGrid:
+        """The record of observed space, with every scan taken so far marked in it."""
+        self.settle()
+        return self._grid
+
+    def settle(self) -> None:
+        """Mark the space the last scan covered in the record of observed space, if not done yet.
+
+        :meth:`update` leaves it for later, so that a decision that does not ask the record
+        (no turn) does not wait for it; every reader of the record (:attr:`seen_grid`,
+        :meth:`unobserved`) and the next :meth:`update` settle first, so nothing ever sees the
+        record without a scan already taken. The node calls it after publishing. A marking that
+        fails (against the window's invariant) forgets the observed space: every turn is then
+        refused until it is observed again (fail closed).
+        """
+        pending, self._unsettled = self._unsettled, None
+        if pending is None:
+            return
+        scan, reach, points, pose = pending
+        try:
+            bearings = np.asarray(self.mount.yaw + scan.angle_min + scan.angle_increment
+                                  * np.arange(scan.ranges.size), dtype=np.float64)
+            self._mark_observed(bearings, reach, pose)
+            self._mark_occupied(scan, reach, points, pose)
+        except Exception:
+            _LOG.exception("marking observed space failed; observed space forgotten")
+            self._grid = SeenGrid(self.config.seen_cell, self._window)
+
     def reset(self) -> None:
         """Forget the points and the observed space (a clock jump, a reconfiguration)."""
         self._xy = np.zeros((0, 2))
         self._time = np.zeros(0)
         self._error = np.zeros(0)
         self._chain = np.zeros(0, dtype=np.int64)
-        self.seen_grid = SeenGrid(self.config.seen_cell, self._window)
+        self._grid = SeenGrid(self.config.seen_cell, self._window)
+        self._unsettled = None
 
     def update(self, scan: ValidScan, points: FloatArray, at: TrackPose, stamp: float) -> None:
         """Take one valid scan: clear what it sees through, remember its near points, mark the
-        space its rays covered.
+        space its rays covered (that last part when it is first needed: :meth:`settle`).
 
         Args:
             scan: the validated scan (its rays decide what is seen through and observed).
@@ -511,13 +601,11 @@ class ObstacleMemory:
             at: the track's pose at the scan's stamp.
             stamp: the scan's time [s] (its stamp, or its receipt when unstamped).
         """
-        bearings = np.asarray(self.mount.yaw + scan.angle_min + scan.angle_increment
-                              * np.arange(scan.ranges.size), dtype=np.float64)
+        self.settle()
         ranges = np.asarray(scan.ranges, dtype=np.float64)
         reach = _reach(ranges, scan.range_min, scan.range_max)
         self._forget(stamp, at, scan, reach)
-        self._mark_observed(bearings, reach, at.pose)
-        self._mark_occupied(scan, reach, points, at.pose)
+        self._unsettled = (scan, reach, points.copy(), at.pose)
         if not self.config.enabled or points.size == 0:
             return
         pts = points[np.all(np.isfinite(points), axis=1)]
@@ -564,7 +652,7 @@ class ObstacleMemory:
                        pose: Pose2D) -> None:
         """Free the occupied cells this scan sees through (by their centres), then mark the
         cells of its obstacle points within ``seen_range`` of the laser as occupied."""
-        grid = self.seen_grid
+        grid = self._grid
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
         ox, oy = pose.x + c * self.mount.x, pose.y + sn * self.mount.x
         ix, iy, centres = grid.occupied_near(ox, oy, self.config.seen_range)
@@ -582,13 +670,12 @@ class ObstacleMemory:
         rays = length > 0.0
         if not np.any(rays):
             return
-        # float32 is enough for cell indices (8 m at 2 cm) and halves the work of ~20,000 samples
-        s = np.minimum(self._steps[None, :], length[rays, None].astype(np.float32))
         heading = bearings[rays] + pose.yaw
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
         ox, oy = pose.x + c * self.mount.x, pose.y + sn * self.mount.x  # the laser, in the world
-        self.seen_grid.follow(pose.x, pose.y)
-        self.seen_grid.mark_rays(ox, oy, np.cos(heading), np.sin(heading), s)
+        self._grid.follow(pose.x, pose.y)
+        self._grid.mark_rays(ox, oy, np.cos(heading), np.sin(heading), self._steps,
+                                 length[rays])
 
     def points(self, at: TrackPose, before: float) -> tuple[FloatArray, FloatArray]:
         """Remembered points last seen before ``before`` [s] (older than the current scan), in the
@@ -598,7 +685,7 @@ class ObstacleMemory:
         older = self._time < before
         local = relative(at.pose, self._xy[older])
         same = self._chain[older] == at.chain
-        err = np.where(same, np.abs(at.error - self._error[older]), at.error + self._error[older])
+        err = compensation.relative_error(ARRAY, same, self._error[older], at.error)
         return local, err
 
     def unobserved(self, body_points: FloatArray, at: Pose2D) -> bool:
@@ -660,3 +747,6 @@ def _swept(v: float, w: float, hold: float, decel: float, angular_decel: float,
     out = np.column_stack((x[grown], y[grown]))
     out.setflags(write=False)
     return out
+
+
+_warm_up()

@@ -20,6 +20,8 @@ Invariants:
 - What each state commands is the machine's table (``machine.STATE_MOTION``), not code here.
 - Observers (:meth:`Supervisor.add_observer`, e.g. the live view) only see decisions after they
   are made: they cannot change one, and an observer that raises is logged once and ignored.
+  After :meth:`Supervisor.hold_observers` they see them at the next :meth:`Supervisor.settle`
+  (the node's and the gRPC loop's: once the command is out), in order.
 
 It is assembled from the settings bundle by ``kachaka_lidar_control.settings.build_supervisor``,
 the one place that chooses its parts (registry, command filter, audit trail, clock).
@@ -190,8 +192,12 @@ class Supervisor:
         self.closing = self._new_closing(settings)
         self._scan_time = 0.0     # the current perception's time: its stamp, or its receipt
         self._scan_receipt = 0.0  # when it was received [s]
+        # the track's pose at _scan_time, valid until the track next changes (None: ask it)
+        self._at_scan: TrackPose | None = None
         self._observers: list[DecisionObserver] = []
         self._failed_observers: set[int] = set()
+        # decisions waiting for the observers until settle() (None: observers are told at once)
+        self._held: list[tuple[Decision, Scan | None, float]] | None = None
 
     # -- counters and audit --------------------------------------------------------------------
 
@@ -221,6 +227,12 @@ class Supervisor:
         """Also hand every future decision to ``observer`` (after it is made; see the module
         docstring). It is called on the deciding thread, so it must return at once."""
         self._observers.append(observer)
+
+    def _observe(self, decision: Decision, scan: Scan | None, now: float) -> Decision:
+        if self._held is not None:
+            self._held.append((decision, scan, now))
+            return decision
+        return self._notify(decision, scan, now)
 
     def _notify(self, decision: Decision, scan: Scan | None, now: float) -> Decision:
         for observer in self._observers:
@@ -315,6 +327,7 @@ class Supervisor:
         if settings.closing != self.settings.closing or settings.geometry != self.settings.geometry:
             self.closing = self._new_closing(settings)
         self.motion.config = settings.motion
+        self._at_scan = None
         self.settings = settings
         self.watchdog.timeout = settings.supervisor.scan_timeout
         self.estimator = Estimator(settings.geometry, filtering=settings.estimation)
@@ -338,6 +351,7 @@ class Supervisor:
         """An odometry sample: the robot's pose [m, rad] in the odometry frame at ``stamp`` [s]
         (the node's clock; the motion since a scan is compensated with it)."""
         self.motion.add_odometry(pose, stamp)
+        self._at_scan = None
 
     def on_scan(self, scan: Scan, now: float) -> Decision:
         """Decide on a newly received scan.
@@ -350,7 +364,7 @@ class Supervisor:
             now: receipt time [s].
         """
         decision = self._on_scan(scan, now)
-        return self._notify(decision, scan, now) if self._observers else decision
+        return self._observe(decision, scan, now) if self._observers else decision
 
     def _on_scan(self, scan: Scan, now: float) -> Decision:
         valid = validate_scan(scan)
@@ -372,16 +386,17 @@ class Supervisor:
             return self._decide(now, replan=False)
         scan_time = valid.stamp if valid.stamp != 0.0 and math.isfinite(valid.stamp) else now
         try:
-            self.memory.update(valid, perception.points, self.motion.pose_at(scan_time),
-                               scan_time)
+            at_scan = self.motion.pose_at(scan_time)
+            self.memory.update(valid, perception.points, at_scan, scan_time)
         except Exception:  # a scan the memory cannot take is not used at all
             self.count("scan_rejected.memory_error")
             _LOG.exception("obstacle memory failed on a scan; it is treated as invalid")
             return self._decide(now, replan=False)
-        self._observe_closing(valid, perception, scan_time, now)
+        self._observe_closing(valid, perception, at_scan, scan_time, now)
         self.count("scans_valid")
         self._perception = perception
         self._scan_time, self._scan_receipt = scan_time, now
+        self._at_scan = at_scan
         self.watchdog.feed(now)
         self._receipts.append(now)
         _LOG.debug(
@@ -390,22 +405,36 @@ class Supervisor:
         )
         return self._decide(now, replan=True)
 
-    def _observe_closing(self, valid: ValidScan, perception: Perception, scan_time: float,
-                         now: float) -> None:
+    def _observe_closing(self, valid: ValidScan, perception: Perception, at_scan: TrackPose,
+                         scan_time: float, now: float) -> None:
         """Feed the clearance-rate stop (supervisor/closing.py); an error inside it stops the
         robot for ``closing.hold`` (fail closed)."""
         try:
-            self.closing.observe(valid, perception.points, self.motion.pose_at(scan_time),
-                                 scan_time, now)
+            self.closing.observe(valid, perception.points, at_scan, scan_time, now)
         except Exception:
             self.count("closing_errors")
             _LOG.exception("the clearance-rate stop failed on a scan; stopping")
             self.closing.engage(now)
 
+    def hold_observers(self) -> None:
+        """Until the next :meth:`settle`, decisions wait for their observers (in order)."""
+        if self._held is None:
+            self._held = []
+
+    def settle(self) -> None:
+        """Do what the last decision did not need: the scan's marking of observed space
+        (``ObstacleMemory.settle``; whatever reads it does it first) and, after
+        :meth:`hold_observers`, telling the observers. The node holds the observers while it
+        decides and calls this after publishing, so the command waits for neither."""
+        self.memory.settle()
+        held, self._held = self._held, None
+        for decision, scan, now in held or ():
+            self._notify(decision, scan, now)
+
     def on_tick(self, now: float) -> Decision:
         """Control-period tick: evaluate the watchdog and re-issue the current decision."""
         decision = self._decide(now, replan=False)
-        return self._notify(decision, None, now) if self._observers else decision
+        return self._observe(decision, None, now) if self._observers else decision
 
     # -- the decision --------------------------------------------------------------------------
 
@@ -415,6 +444,7 @@ class Supervisor:
             self.motion.reset()
             self.memory.reset()
             self.closing.reset()
+            self._at_scan = None
         age = self.watchdog.age(now)
         stale = self.watchdog.is_stale(now)
         if stale and self._perception is not None:
@@ -460,6 +490,7 @@ class Supervisor:
         self._last_time = now
         self._last_filter = result
         self.motion.add_command(result.command, now)
+        self._at_scan = None
         return Decision(
             result.command, nominal, state, event, perception, age, self._planner_used, result,
             points_age,
@@ -468,7 +499,8 @@ class Supervisor:
     def _compensated_points(self, points: np.ndarray, effect: TrackPose) -> np.ndarray:
         """The scan's and the memory's points in the frame of the pose where the command takes
         effect, each moved towards the body by the uncertainty of the motion since it was seen."""
-        at_scan = self.motion.pose_at(self._scan_time)
+        at_scan = self._at_scan if self._at_scan is not None else self.motion.pose_at(
+            self._scan_time)
         current = relative(effect.pose, compose(at_scan.pose, points)) if points.size else points
         error = relative_error(at_scan, effect.error, effect.chain)
         current = toward_footprint(current, error, KACHAKA_FOOTPRINT) if error > 0 else current
@@ -510,8 +542,10 @@ class Supervisor:
         return result
 
     def _refuse_unobserved(self, result: FilterResult, effect: TrackPose,
-                           refused: bool) -> FilterResult:
-        if self._sweeps_unobserved(result.command, effect):
+                           refused: bool, asked: Command) -> FilterResult:
+        # the command asked for was checked already (or does not turn): the same one again
+        # needs no second check
+        if result.command != asked and self._sweeps_unobserved(result.command, effect):
             result = dataclasses.replace(result, command=STOP_COMMAND, source="stop")
             refused = True
         if not refused:
@@ -562,7 +596,7 @@ class Supervisor:
                 nominal, points, self._last_output, dt, scan_ok=scan_ok, latency=latency
             )
             if effect is not None:
-                result = self._refuse_unobserved(result, effect, refused)
+                result = self._refuse_unobserved(result, effect, refused, nominal)
         except Exception as exc:  # the filter failing must still yield a safe command
             _LOG.exception("velocity filter failed; stopping")
             result = FilterResult(STOP_COMMAND, "stop", True, f"filter error: {exc}")
