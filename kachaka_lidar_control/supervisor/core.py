@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
-from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Pose2D, Scan
+from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Pose2D, Scan, ValidScan
 from kachaka_lidar_control.estimation.memory import (
     LaserMount,
     MotionTrack,
@@ -73,6 +73,7 @@ from kachaka_lidar_control.supervisor.audit import (
     AuditSink,
     AuditTrail,
 )
+from kachaka_lidar_control.supervisor.closing import STOP_REASON, ClosingMonitor
 from kachaka_lidar_control.supervisor.config import SupervisorConfig, SupervisorSettings
 from kachaka_lidar_control.supervisor.events import Event, classify
 from kachaka_lidar_control.supervisor.machine import STATE_MOTION, SupervisorMachine
@@ -188,6 +189,7 @@ class Supervisor:
         self._receipts: deque[float] = deque(maxlen=20)
         self.motion = MotionTrack(settings.motion)
         self.memory = self._new_memory(settings)
+        self.closing = self._new_closing(settings)
         self._scan_time = 0.0     # the current perception's time: its stamp, or its receipt
         self._scan_receipt = 0.0  # when it was received [s]
         # the track's pose at _scan_time, valid until the track next changes (None: ask it)
@@ -249,6 +251,11 @@ class Supervisor:
         geometry = settings.geometry
         return ObstacleMemory(settings.memory, KACHAKA_FOOTPRINT,
                               LaserMount(geometry.laser_x, geometry.laser_yaw))
+
+    def _new_closing(self, settings: SupervisorSettings) -> ClosingMonitor:
+        geometry = settings.geometry
+        return ClosingMonitor(settings.closing, KACHAKA_FOOTPRINT,
+                              LaserMount(geometry.laser_x, geometry.laser_yaw), self.record)
 
     def _new_guard(self) -> PlannerGuard:
         return PlannerGuard.from_config(
@@ -317,6 +324,8 @@ class Supervisor:
         old_planner = self._planner.name
         if settings.memory != self.settings.memory or settings.geometry != self.settings.geometry:
             self.memory = self._new_memory(settings)  # forgets what was seen: fail closed
+        if settings.closing != self.settings.closing or settings.geometry != self.settings.geometry:
+            self.closing = self._new_closing(settings)
         self.motion.config = settings.motion
         self._at_scan = None
         self.settings = settings
@@ -383,6 +392,7 @@ class Supervisor:
             self.count("scan_rejected.memory_error")
             _LOG.exception("obstacle memory failed on a scan; it is treated as invalid")
             return self._decide(now, replan=False)
+        self._observe_closing(valid, perception, at_scan, scan_time, now)
         self.count("scans_valid")
         self._perception = perception
         self._scan_time, self._scan_receipt = scan_time, now
@@ -394,6 +404,17 @@ class Supervisor:
             perception.sectors.front, perception.sectors.right, perception.sectors.left,
         )
         return self._decide(now, replan=True)
+
+    def _observe_closing(self, valid: ValidScan, perception: Perception, at_scan: TrackPose,
+                         scan_time: float, now: float) -> None:
+        """Feed the clearance-rate stop (supervisor/closing.py); an error inside it stops the
+        robot for ``closing.hold`` (fail closed)."""
+        try:
+            self.closing.observe(valid, perception.points, at_scan, scan_time, now)
+        except Exception:
+            self.count("closing_errors")
+            _LOG.exception("the clearance-rate stop failed on a scan; stopping")
+            self.closing.engage(now)
 
     def hold_observers(self) -> None:
         """Until the next :meth:`settle`, decisions wait for their observers (in order)."""
@@ -422,6 +443,7 @@ class Supervisor:
         if self._last_time is not None and now < self._last_time:  # a clock jump
             self.motion.reset()
             self.memory.reset()
+            self.closing.reset()
             self._at_scan = None
         age = self.watchdog.age(now)
         stale = self.watchdog.is_stale(now)
@@ -456,6 +478,11 @@ class Supervisor:
                                     f"{motion.max_point_age} s")
                 result = self._filter(nominal, _EMPTY_POINTS, dt, scan_ok=False, now=now,
                                       made=stop)
+            elif self.closing.engaged(now):
+                self.count("closing_stopped")
+                made = FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(), STOP_REASON)
+                result = self._filter(nominal, _EMPTY_POINTS, dt, scan_ok=False, now=now,
+                                      made=made)
             else:
                 result = self._filter_compensated(nominal, perception.points, dt, now,
                                                   planned=STATE_MOTION[state].planned)
