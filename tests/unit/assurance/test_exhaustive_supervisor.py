@@ -74,7 +74,11 @@ def test_finds_a_missing_hysteresis(monkeypatch: pytest.MonkeyPatch) -> None:
     assert "BAND" in r.problems[0]
 
 
+# The whole alphabet is the search `kachaka-lidar verify` runs: 5.9-7.8 min on the loaded 2-core
+# machine (2026-12-15), over the suite's 300 s hang guard. The longer guard is a hang guard too,
+# not a speed requirement (speed is measured by `verify --json`'s `seconds`).
 @pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_whole_alphabet_holds_on_the_real_supervisor() -> None:
     result = ex.supervisor_exhaustive()
     assert result.holds, result.detail
