@@ -27,7 +27,13 @@ What a scene is made of, seen in the LiDAR's plane (0.105 m above the floor):
 - **Sofas and beds are solid to the floor.** One on legs 0.1-0.15 m high, which the LiDAR looks
   under while the body cannot pass, is a hazard a 2D simulator cannot express either.
 - **Movers**: people walking from one room to another through the corridor (``bounce``) and pets
-  circling in a room (``loop``), as discs on paths that keep clear of the furniture.
+  circling in a room (``loop``), as discs on paths that keep clear of the furniture. Both look
+  ahead (the mover key ``react``): a person pauses while the robot is within
+  ``PERSON_REACT_M`` of them inside ``REACT_HALF_ANGLE_DEG`` of where they walk (a walking person
+  looks at the floor a few steps ahead, within the central part of the visual field), a pet
+  within the shorter ``PET_REACT_M`` (cats and dogs weave round obstacles and pass close to feet
+  and furniture, so they stop later; the shorter distance is also the harder case for the robot).
+  Neither sees behind itself: a robot driving back into a mover is still a contact.
 
 A start pose and a goal in another room are drawn where the body can turn in place
 (``pose_clearance_m``), and accepted only when the goal is reachable: connected to the start on an
@@ -69,7 +75,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 
-GENERATOR = "home-v1"
+GENERATOR = "home-v2"
 """Name and version of the generation procedure: a change of output changes this."""
 
 IntArray = npt.NDArray[np.int64]
@@ -82,6 +88,12 @@ _DOOR_ZONE = 800  # depth [mm] kept free of furniture in front of a doorway, eac
 _DOOR_ZONE_SIDE = 100  # extra width [mm] of that zone beyond each jamb
 _MOVER_CLEARANCE = 20  # a mover's disc keeps this far [mm] from static obstacles
 _MOVER_START_GAP = 1000  # and starts this far [mm] from the robot's start
+PERSON_REACT_M = 0.5
+"""How far [m] beyond their edge a generated person sees the robot ahead and pauses."""
+PET_REACT_M = 0.25
+"""How far [m] beyond its edge a generated pet sees the robot ahead and pauses."""
+REACT_HALF_ANGLE_DEG = 60.0
+"""Half-angle [deg] of the cone around the walking direction in which a generated mover sees."""
 
 
 @dataclass(frozen=True)
@@ -1056,7 +1068,9 @@ def _scene(d: _Draws, cfg: SceneConfig, seed: int, index: int, attempt: int, pla
         "movers": [
             {"shape": "circle", "radius": _m(mv.radius),
              "path": [list(plan.out(x, y)) for x, y in mv.path], "speed": _m(mv.speed),
-             "mode": mv.mode, "delay": _m(mv.delay), "label": mv.label}
+             "mode": mv.mode, "delay": _m(mv.delay), "label": mv.label,
+             "react": {"distance": PERSON_REACT_M if mv.label == "person" else PET_REACT_M,
+                       "half_angle": REACT_HALF_ANGLE_DEG}}
             for mv in movers
         ],
     }

@@ -128,12 +128,15 @@ def robot_bearings(n: int, config: LidarConfig) -> FloatArray:
 
 
 def true_ranges(world: World, pose: Pose2D, n: int, config: LidarConfig,
-                time: float = 0.0) -> FloatArray:
+                time: float = 0.0, *, movers: FloatArray | None = None) -> FloatArray:
     """Noise-free distances [m] from the laser along each of ``n`` rays (``inf``: no hit), with
-    the world's movers where they are at ``time`` [s]."""
+    the world's movers where they are at ``time`` [s], or at ``movers`` (``(K, 3)`` rows
+    ``(x, y, radius)`` [m]) when given."""
     inc = (config.angle_max - config.angle_min) / (n - 1)
+    circles = (world.circles_at(time) if movers is None or not world.movers
+               else np.vstack([world.circles, movers]))
     return cast_uniform_rays(laser_origin(pose, config), config.angle_min + config.mount_yaw
-                             + pose.yaw, inc, n, world.circles_at(time), world.segments)
+                             + pose.yaw, inc, n, circles, world.segments)
 
 
 def ray_count(config: LidarConfig, rng: np.random.Generator) -> int:
@@ -165,7 +168,8 @@ def measured_ranges(exact: FloatArray, config: LidarConfig,
 
 
 def simulate_scan(world: World, pose: Pose2D, config: LidarConfig, rng: np.random.Generator,
-                  stamp: float = 0.0, *, time: float | None = None) -> Scan:
+                  stamp: float = 0.0, *, time: float | None = None,
+                  movers: FloatArray | None = None) -> Scan:
     """One simulated scan from a robot at ``pose``.
 
     Args:
@@ -175,13 +179,16 @@ def simulate_scan(world: World, pose: Pose2D, config: LidarConfig, rng: np.rando
         rng: the only source of randomness (ray count, noise, dropouts).
         stamp: the scan's acquisition time [s].
         time: the world's time [s] that places its movers (default: ``stamp``).
+        movers: ``(K, 3)`` rows ``(x, y, radius)`` [m] of the movers where the engine has them
+            (a :class:`~kachaka_lidar_control.sim.movers.MoverTrack`); default: where blind
+            movers are at ``time``.
 
     Returns:
         A :class:`Scan` in the laser frame; invalid readings are 0.0.
     """
     n = ray_count(config, rng)
-    r = measured_ranges(true_ranges(world, pose, n, config, stamp if time is None else time),
-                        config, rng)
+    r = measured_ranges(true_ranges(world, pose, n, config, stamp if time is None else time,
+                                    movers=movers), config, rng)
     if config.occluded_half_angle > 0.0:
         behind = np.abs(robot_bearings(n, config)) >= math.pi - config.occluded_half_angle
         r = np.where(behind, config.occluded_range, r)

@@ -11,12 +11,15 @@ To keep the exact test cheap it is skipped while the body cannot have reached an
 check returning clearance ``c``, no point of the body can touch anything until the accumulated
 bound ``|translation| + |rotation| * turning_radius`` reaches ``c``.
 
-The world's movers (:mod:`kachaka_lidar_control.sim.movers`) are discs at ``Mover.position(t)``
-for the simulated time ``t``: the LiDAR sees them where they are when the scan is taken, and they
-are checked against the body after every sub-step, the robot standing still included (a mover can
-walk into a stopped robot). A sub-step that ends in contact with a mover is refused like one into
-a wall; the event records the mover and whether the robot was moving (``|v| > STOPPED_LINEAR`` or
-``|w| > STOPPED_ANGULAR`` just before) or stood still: a *passive* contact, the mover's doing.
+The world's movers (:mod:`kachaka_lidar_control.sim.movers`) are discs placed by a
+:class:`~kachaka_lidar_control.sim.movers.MoverTrack` (a blind one at ``Mover.position(t)`` for the
+simulated time ``t``; a reacting one looks at the robot's pose at the start of each sub-step and
+holds its place for that sub-step while it sees the robot): the LiDAR sees them where they are when
+the scan is taken, and they are checked against the body after every sub-step, the robot standing
+still included (a mover can walk into a stopped robot). A sub-step that ends in contact with a
+mover is refused like one into a wall; the event records the mover and whether the robot was moving
+(``|v| > STOPPED_LINEAR`` or ``|w| > STOPPED_ANGULAR`` just before) or stood still: a *passive*
+contact, the mover's doing.
 
 Invariants: deterministic for a given seed (all randomness through the injected generator, which
 only the LiDAR uses); the pose never enters an obstacle after the start; time only moves forward.
@@ -36,6 +39,7 @@ from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, Scan
 from kachaka_lidar_control.sim.geometry import clearance, footprint_distances
 from kachaka_lidar_control.sim.kinematics import BaseConfig, BaseState, accept_command, substep
 from kachaka_lidar_control.sim.lidar import LidarConfig, simulate_scan
+from kachaka_lidar_control.sim.movers import MoverTrack
 from kachaka_lidar_control.sim.world import World
 
 _LOG = logging.getLogger(__name__)
@@ -151,6 +155,7 @@ class Simulator(RunRecord):
         self._rng = rng
         self._time = float(time)
         self._state = BaseState(pose=start if start is not None else world.start)
+        self.movers = MoverTrack(world.movers, self._time)
         RunRecord.__init__(self)
         self._mover_contact = False
         self._free_budget = 0.0        # [m] motion allowed before the next exact check
@@ -190,8 +195,9 @@ class Simulator(RunRecord):
     def clearance(self) -> float:
         """Smallest distance [m] from the body to any obstacle now, movers included (0 when
         touching)."""
-        return clearance(self._state.pose, self.footprint, self.world.circles_at(self._time),
-                         self.world.segments)
+        circles = (np.vstack([self.world.circles, self.movers.circles()]) if self.world.movers
+                   else self.world.circles)
+        return clearance(self._state.pose, self.footprint, circles, self.world.segments)
 
     # ---- motion ----------------------------------------------------------------------------
     def command(self, command: Command) -> None:
@@ -218,6 +224,8 @@ class Simulator(RunRecord):
         before = self._state
         after = substep(before, self._time, h, self.base)
         self._time += h
+        if self.world.movers:
+            self.movers.advance(self._time, before.pose, self.footprint)
         if self.world.movers and self._hits_mover(before, after):
             return
         moved = math.hypot(after.pose.x - before.pose.x, after.pose.y - before.pose.y)
@@ -252,15 +260,14 @@ class Simulator(RunRecord):
 
     def _mover_touching(self, pose: Pose2D) -> int | None:
         """Index of the nearest mover touching the body at ``pose`` now, None if none does."""
-        dc, _ = footprint_distances(pose, self.footprint, self.world.mover_circles(self._time),
-                                    _NO_SEGMENTS)
+        dc, _ = footprint_distances(pose, self.footprint, self.movers.circles(), _NO_SEGMENTS)
         i = int(np.argmin(dc))
         return i if dc[i] <= 0.0 else None
 
     def _hits_mover(self, before: BaseState, after: BaseState) -> bool:
         """Check the movers against the body after a sub-step; True when it was refused."""
-        dc, _ = footprint_distances(after.pose, self.footprint,
-                                    self.world.mover_circles(self._time), _NO_SEGMENTS)
+        dc, _ = footprint_distances(after.pose, self.footprint, self.movers.circles(),
+                                    _NO_SEGMENTS)
         i = int(np.argmin(dc))
         if dc[i] > 0.0:
             if dc[i] > CONTACT_RELEASE:
@@ -294,5 +301,6 @@ class Simulator(RunRecord):
         """A LiDAR scan from the current pose, stamped ``now`` [s] (default: simulated time),
         with the movers where they are at the simulated time."""
         stamp = self._time if now is None else now
+        movers = self.movers.circles() if self.world.movers else None
         return simulate_scan(self.world, self._state.pose, self.lidar, self._rng, stamp,
-                             time=self._time)
+                             time=self._time, movers=movers)

@@ -30,12 +30,15 @@ the LiDAR's ray pattern and measurement model (:func:`~kachaka_lidar_control.sim
   for every ray, bit for bit, for less work per ray.
 
 Movers (:mod:`~kachaka_lidar_control.sim.movers`) are mocap bodies: before MuJoCo computes the
-contacts of a new state, each is placed at ``Mover.position(t)`` for that state's time ``t``, so
-the rays see it and MuJoCo judges its contacts where it is. A mover is kinematic: the robot cannot
-push it, it pushes the robot (MuJoCo's contact forces, not the simple engine's refusal of the
-sub-step). A contact with a mover records its index and, when the robot stood still just before
-(``STOPPED_LINEAR``, ``STOPPED_ANGULAR``, as in the simple engine), ``passive``. In a world with
-movers every physics step is checked (no batches: a mover moves between them).
+contacts of a new state, each is placed where the simple engine's
+:class:`~kachaka_lidar_control.sim.movers.MoverTrack` puts it for that state's time ``t`` (a blind
+one at ``Mover.position(t)``; a reacting one looks at the robot's pose before each physics step and
+holds its place for that step while it sees the robot), so the rays see it and MuJoCo judges its
+contacts where it is. A mover is kinematic: the robot cannot push it, it pushes the robot (MuJoCo's
+contact forces, not the simple engine's refusal of the sub-step). A contact with a mover records
+its index and, when the robot stood still just before (``STOPPED_LINEAR``, ``STOPPED_ANGULAR``, as
+in the simple engine), ``passive``. In a world with movers every physics step is checked (no
+batches: a mover moves between them).
 
 Each ``step`` advances by whole physics steps of ``MujocoConfig.timestep``, then one shorter step
 for the remainder, so the time is exact and does not depend on batching. ``mj_step1`` runs after
@@ -81,6 +84,7 @@ from kachaka_lidar_control.sim.engines.mujoco_model import (
 )
 from kachaka_lidar_control.sim.kinematics import BaseConfig, clamp_command
 from kachaka_lidar_control.sim.lidar import LidarConfig, laser_angles, measured_ranges, ray_count
+from kachaka_lidar_control.sim.movers import MoverTrack
 from kachaka_lidar_control.sim.simulator import (
     STOPPED_ANGULAR,
     STOPPED_LINEAR,
@@ -189,6 +193,7 @@ class MujocoSimulator(RunRecord):
         self._centres = self._d.geom_xpos[self._obstacles].copy()
         self._reach = m.geom_rbound[self._obstacles] + m.geom_rbound[self._body_geom]
         self._time = float(time)
+        self.movers = MoverTrack(world.movers, self._time)
         self._wheel_command = (0.0, 0.0)
         self._command_time = -math.inf
         self._previous = (self._d.qpos[self._qpos:self._qpos + 7].copy(),
@@ -378,6 +383,9 @@ class MujocoSimulator(RunRecord):
         d.ctrl[self._actuators] = self._wheel_command if held else (0.0, 0.0)
         q, v = self._qpos, self._qvel
         self._previous = (d.qpos[q:q + 7].copy(), d.qvel[v:v + 6].copy())
+        if self._mocap:
+            # Each mover looks at the robot where it is before the step (steps == 1 with movers).
+            self.movers.advance(after, self._state(*self._previous)[0], self.footprint)
         short = h != self.model.timestep
         if short:
             self._opt.timestep = h
@@ -396,9 +404,9 @@ class MujocoSimulator(RunRecord):
         self._update_contact()
 
     def _place_movers(self) -> None:
-        """Put every mover's mocap body where the mover is at the current time."""
-        for mover, mocap in zip(self.world.movers, self._mocap, strict=True):
-            self._d.mocap_pos[mocap, :2] = mover.position(self._time)
+        """Put every mover's mocap body where :attr:`movers` has the mover now."""
+        for xy, mocap in zip(self.movers.positions(), self._mocap, strict=True):
+            self._d.mocap_pos[mocap, :2] = xy
 
     def _state(self, qpos: FloatArray, qvel: FloatArray) -> tuple[Pose2D, Command]:
         yaw = _yaw(qpos[3:7])

@@ -32,11 +32,11 @@ from kachaka_lidar_control.sim.world import World, WorldError, load_world_file, 
 SAMPLE = [(seed, index) for seed in (0, 1, 2024) for index in range(6)]
 
 # SHA-256 of scenes 0..2 of seed 0: the same bytes on every machine. A deliberate change of the
-# generator's output must change GENERATOR (home-v1) and these.
+# generator's output must change GENERATOR (home-v2) and these.
 GOLDEN = {
-    0: "82d0687621de57e5b998d4f0e8f78f8c4824290de368d85bc2dd23e6e96b46e9",
-    1: "3dc35af14e64e473960545f88c9d402bfcd273dcd08e7c680b71f5d47cb37f40",
-    2: "5d1638876d72b71747301972679aaeeab71be6070953a9f9ce2771cd72818e84",
+    0: "1912d20dcd5ca4670124602fceb87694ae6a30dfd4c7ac1418973bfb4d2a3c59",
+    1: "2d12e1c1fd1cd9961c5f32a5ea5ba1ffe3f0f8bb3278b18893a7e941ae65d6e5",
+    2: "ab00df11d454ba41b64e5f88024f27d1b84b826abe16c8c91801bf479f65003e",
 }
 
 
@@ -223,7 +223,7 @@ def test_scenes_command_writes_the_series(tmp_path: Path, capsys: pytest.Capture
     files = sorted((tmp_path / "s").glob("*.yaml"))
     assert [f.name for f in files] == ["home_5_00000.yaml", "home_5_00001.yaml"]
     assert files[1].read_text(encoding="utf-8") == generate_scene(5, 1).text
-    assert "wrote 2 home-v1 scenes of seed 5" in capsys.readouterr().out
+    assert "wrote 2 home-v2 scenes of seed 5" in capsys.readouterr().out
 
 
 # --- the movers format -----------------------------------------------------------------------
