@@ -11,8 +11,9 @@ import pytest
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 from kachaka_lidar_control.core.values import Command, Pose2D
-from kachaka_lidar_control.sim.engines import create_engine
+from kachaka_lidar_control.sim.engines.mujoco_engine import MujocoSimulator
 from kachaka_lidar_control.sim.movers import Mover, MoverTrack, Reaction, body_corners
+from kachaka_lidar_control.sim.simulator import Simulator
 from kachaka_lidar_control.sim.world import World, WorldError, world_from_mapping
 
 FAR_WALL = np.array([[30.0, -5.0, 30.0, 5.0]])
@@ -48,7 +49,8 @@ def test_the_sector_sees_ahead_within_its_reach_and_cone_only() -> None:
     # On a bounce path's way back it looks the other way.
     back = Mover(radius=0.2, path=((0.0, 0.0), (2.0, 0.0)), speed=1.0, react=LOOKS)
     assert back.heading(3.0) == pytest.approx((-1.0, 0.0))
-    assert back.sees(3.0, _box(0.2, -0.1, 0.4, 0.1)) and not back.sees(1.0, _box(0.2, -0.1, 0.4, 0.1))
+    assert back.sees(3.0, _box(0.2, -0.1, 0.4, 0.1))
+    assert not back.sees(1.0, _box(0.2, -0.1, 0.4, 0.1))
     everywhere = Mover(radius=0.2, path=((0.0, 0.0), (2.0, 0.0)), speed=1.0,
                        react=Reaction(0.5, math.pi))
     assert everywhere.sees(0.0, _box(-0.6, -0.1, -0.3, 0.1))
@@ -73,7 +75,8 @@ def test_a_reacting_mover_holds_while_it_sees_the_robot_and_then_walks_on() -> N
     track = MoverTrack((m,))
     near = Pose2D(0.8, 0.0, 0.0)          # back edge 0.65 m ahead of the centre: 0.45 m beyond
     track.advance(0.5, near, KACHAKA_FOOTPRINT)
-    assert track.holding == (True,) and track.positions() == [(0.0, 0.0)]
+    assert track.holding == (True,)
+    assert track.positions() == [(0.0, 0.0)]
     track.advance(1.0, Pose2D(5.0, 0.0, 0.0), KACHAKA_FOOTPRINT)   # the robot has gone
     assert track.holding == (False,)
     assert track.walking_times == (0.5,)
@@ -82,9 +85,10 @@ def test_a_reacting_mover_holds_while_it_sees_the_robot_and_then_walks_on() -> N
         0.8 + KACHAKA_FOOTPRINT.x_back)
 
 
-def _drive_away(engine: str, walker: Mover) -> tuple[object, float]:
+def _drive_away(engine: str, walker: Mover) -> tuple[Simulator | MujocoSimulator, float]:
     """Drive +x at 0.3 m/s for 8 s with the walker behind; the smallest clearance seen."""
-    sim = create_engine(engine, _world(walker), np.random.default_rng(0))
+    kind = Simulator if engine == "simple" else MujocoSimulator
+    sim = kind(_world(walker), np.random.default_rng(0))
     least = math.inf
     for _ in range(80):
         sim.step(Command(0.3, 0.0), 0.1)
@@ -98,7 +102,7 @@ def test_a_reacting_walker_behind_a_robot_driving_away_pauses_and_never_touches(
     sim, least = _drive_away(engine, _walker(LOOKS))
     assert not sim.collisions
     assert 0.0 < least < 0.5 + 0.05       # it came up to about its reach and stayed out
-    track = sim.movers  # type: ignore[attr-defined]
+    track = sim.movers
     assert track.walking_times[0] < sim.time - 1.0   # it spent over a second paused
     walker_x = track.positions()[0][0]
     assert walker_x < sim.pose.x                     # still behind the robot
@@ -109,8 +113,9 @@ def test_a_blind_walker_behind_a_robot_driving_away_walks_into_it(engine: str) -
     sim, _ = _drive_away(engine, _walker(None))
     assert sim.collisions
     event = sim.collisions[0]
-    assert event.mover == 0 and not event.passive     # the robot was moving
-    # The walker's edge reaches the back edge when 1.0 t = 3 - 0.2 + x_back... + 0.3 t.
+    assert event.mover == 0
+    assert not event.passive
+    # The walker's edge (-3 + 0.2 + t) meets the back edge (x_back + 0.3 t) after gap / 0.7 s.
     gap = 3.0 - 0.2 + KACHAKA_FOOTPRINT.x_back
     assert event.time == pytest.approx(gap / 0.7, abs=0.3)
 
