@@ -291,6 +291,7 @@ class InstrumentedFilter:
     def apply(
         self, nominal: Command, points: FloatArray | None, last: Command, dt: float, *,
         scan_ok: bool, latency: float | None = None,
+        uncertainty: npt.ArrayLike | None = None,
     ) -> FilterResult:
         """Record the call and answer as the environment says."""
         if self.env.filter == "raises":
@@ -298,7 +299,8 @@ class InstrumentedFilter:
         if self.env.filter == "outside":
             result = FilterResult(Command(10.0, 0.0), "qp", True, "scripted out-of-box")
         else:
-            result = self.real.apply(nominal, points, last, dt, scan_ok=scan_ok, latency=latency)
+            result = self.real.apply(nominal, points, last, dt, scan_ok=scan_ok, latency=latency,
+                                     uncertainty=uncertainty)
         self.env.calls.append((nominal, scan_ok, result))
         return result
 

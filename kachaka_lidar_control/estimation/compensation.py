@@ -6,7 +6,8 @@ The functions here take an :class:`~kachaka_lidar_control.core.numeric.Ops` firs
 ``safety/formulas.py``: the age of a scan's points when a command takes effect, the start-up
 consistency conditions of the age bound, the path a body point may be displaced by a dead-reckoned
 command, the uncertainty that path adds, the uncertainty of the motion between two track poses,
-and the move of a point towards the footprint that turns an uncertainty into margin.
+and the move of a point towards the footprint (the proofs' current-pose statement; the filter
+takes the uncertainty per point instead: ``safety/geometry.py``, "Uncertain points").
 ``estimation/memory.py`` (``point_age``, ``motion_consistency_violations``, ``MotionTrack``,
 ``relative_error``, ``ObstacleMemory.points``, ``toward_footprint``) calls them; nothing restates
 them (docs/safety.md, "Point age and motion compensation"; the proofs: docs/safety.md, "Stale

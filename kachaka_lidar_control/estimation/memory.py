@@ -204,8 +204,11 @@ def toward_footprint(xy: FloatArray, distance: FloatArray | float,
     """Move each point ``distance`` [m] towards the footprint along its shortest way to it.
 
     Its footprint distance then drops by ``distance`` (to 0 at most: a point that would pass the
-    edge is put on it), so an uncertainty of position becomes margin. Points on or inside the
-    footprint stay where they are.
+    edge is put on it): the current-pose statement of the proofs. Not on the safety path: the
+    supervisor hands the filter unmoved points with their uncertainty, because a moved point
+    bounds the true one at the present pose only, not along the swept area, and a point put on
+    the edge would be dropped as a self-return (docs/safety.md, "Stale points"). Points on or
+    inside the footprint stay where they are.
     """
     if xy.size == 0:
         return xy

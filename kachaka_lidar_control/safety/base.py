@@ -59,10 +59,12 @@ class CommandFilter(Protocol):
         *,
         scan_ok: bool,
         latency: float | None = None,
+        uncertainty: npt.ArrayLike | None = None,
     ) -> FilterResult:
         """Filter ``nominal`` given robot-frame obstacle ``points`` [m], the last output and the
         time ``dt`` [s] since it; ``scan_ok`` false forces a stop. ``latency`` [s]: from the
-        pose the points are expressed at to the command's effect (None: the filter's own)."""
+        pose the points are expressed at to the command's effect (None: the filter's own).
+        ``uncertainty`` [m]: how far each true point may be from its estimate (None: 0)."""
         ...
 
 
@@ -95,9 +97,10 @@ class BoxFilter:
         *,
         scan_ok: bool,
         latency: float | None = None,
+        uncertainty: npt.ArrayLike | None = None,
     ) -> FilterResult:
         """Clamp ``nominal`` to the box, or stop when the scan is not usable."""
-        del points, last, dt, latency
+        del points, last, dt, latency, uncertainty
         if not scan_ok:
             return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(), "scan not usable")
         out = clamp_to_box(nominal, self.limits)

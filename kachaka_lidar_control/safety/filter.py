@@ -277,6 +277,7 @@ class VelocityFilter:
         *,
         scan_ok: bool,
         latency: float | None = None,
+        uncertainty: npt.ArrayLike | None = None,
     ) -> FilterResult:
         """Filter ``nominal`` given robot-frame obstacle ``points`` [m] (``(N, 2)``).
 
@@ -290,6 +291,10 @@ class VelocityFilter:
                 measured by the caller (0 when the points were compensated to that instant);
                 None: the configured ``latency``. Values above the configured one are refused
                 (the proofs assume at most that): the output is zero.
+            uncertainty: ``(N,)`` (or one for all) uncertainty [m] of the points' positions: each
+                true point is within that distance of its estimate, and the barrier rows and the
+                roll-out check use the lower bound of its distance (safety/geometry.py). None: 0.
+                A malformed, negative or non-finite value stops.
 
         Returns:
             The command to publish and what produced it.
@@ -307,13 +312,17 @@ class VelocityFilter:
         if pts is None:
             return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(),
                                 "no usable obstacle points")
+        usable, err = _as_uncertainty(uncertainty, pts.shape[0])
+        if not usable:
+            return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(),
+                                "no usable point uncertainty")
         notes: list[str] = []
         details: list[str] = []
         if not nominal.is_finite():
             notes.append("non-finite nominal command")
         last_ok = clamp_to_box(last, self.limits)
         dt_ok = self._usable_dt(dt, notes, details)
-        near = near_points(pts, self.footprint, self.config.radius_of_interest)
+        near = near_points(pts, self.footprint, self.config.radius_of_interest, err)
         if near.dropped_invalid:
             notes.append("non-finite points ignored")
             details.append(f"{near.dropped_invalid} non-finite points ignored")
@@ -545,6 +554,26 @@ def constraint_violation(x: FloatArray, data: QPData) -> float:
     ax = data.a @ x
     worst = np.concatenate((data.lbx - x, x - data.ubx, data.lba - ax, ax - data.uba)).max()
     return max(float(worst), 0.0)
+
+
+def _as_uncertainty(uncertainty: npt.ArrayLike | None,
+                    n: int) -> tuple[bool, FloatArray | None]:
+    """``(usable, e)``: the points' uncertainties as an ``(n,)`` array (None when absent or all
+    zero); ``usable`` is False when they are malformed, negative or not finite (the caller
+    stops)."""
+    if uncertainty is None:
+        return True, None
+    try:
+        arr = np.asarray(uncertainty, dtype=np.float64)
+    except (TypeError, ValueError):
+        return False, None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,) or not bool(np.all(np.isfinite(arr) & (arr >= 0.0))):
+        return False, None
+    if not np.any(arr > 0.0):
+        return True, None
+    return True, arr
 
 
 def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:

@@ -15,8 +15,18 @@ approach at most at ``gamma (h - margin)``; inside it, it may not approach at al
 so ``u = 0`` always satisfies every row and moving away from a close point (escape) is always
 allowed.
 
+Uncertain points (docs/safety.md, "Stale points"). A point may carry an uncertainty ``e >= 0``
+[m]: the true point is anywhere within ``e`` of the estimate. A footprint distance is 1-Lipschitz
+in the point, so the true point's distance at any pose is at least the estimate's less ``e``: the
+barrier rows use the lower bound ``max(h - e, 0)`` (with the estimate's normal), the radius of
+interest keeps a point when ``h - e <= radius``, and the roll-out check requires
+``sweep(estimate) - e >= min(clearance, max(h - e, 0))``. A point whose lower bound is 0 (the true
+point may already touch the body) therefore refuses every motion, standing still included: the
+filter stops (fail closed).
+
 Invariants: points inside the footprint (``h <= 0``) are the robot's own body or noise, never a
-static obstacle (it would already be a collision); they are dropped and counted, never used.
+static obstacle (it would already be a collision); they are dropped and counted, never used. A
+point outside it is never dropped because its uncertainty reaches the edge.
 """
 
 from __future__ import annotations
@@ -52,6 +62,7 @@ class PointSet:
         normal: ``(M, 2)`` unit vectors from the nearest footprint point to each point.
         dropped_inside: number of input points inside (or on) the footprint, ignored.
         dropped_invalid: number of input rows with a non-finite coordinate, ignored.
+        slack: ``(M,)`` uncertainty [m] (>= 0) of each point's position, or None (all 0).
     """
 
     points: FloatArray
@@ -59,39 +70,60 @@ class PointSet:
     normal: FloatArray
     dropped_inside: int = 0
     dropped_invalid: int = 0
+    slack: FloatArray | None = None
+
+    @property
+    def lower(self) -> FloatArray:
+        """``(M,)`` lower bound [m] of the true points' footprint distances, ``max(h - e, 0)``."""
+        if self.slack is None:
+            return self.h
+        return np.maximum(self.h - self.slack, 0.0)
+
+    @property
+    def uncertainty(self) -> FloatArray:
+        """``(M,)`` uncertainty [m] of each point (zeros when none was given)."""
+        return np.zeros_like(self.h) if self.slack is None else self.slack
 
 
 def near_points(
-    points: FloatArray, footprint: Footprint, radius: float
+    points: FloatArray, footprint: Footprint, radius: float,
+    uncertainty: FloatArray | None = None,
 ) -> PointSet:
-    """Keep the finite points outside the footprint within ``radius`` [m] of it.
+    """Keep the finite points outside the footprint whose true point may be within ``radius``.
 
     Args:
         points: ``(N, 2)`` robot-frame points [m]; rows with NaN or inf are dropped.
         footprint: the robot's rectangle.
         radius: largest footprint distance [m] kept.
+        uncertainty: ``(N,)`` uncertainty [m] of each point, finite and >= 0 (the caller
+            checks), or None (all 0). A point is kept when ``h - e <= radius`` and ``h > 0``.
 
     Returns:
-        The kept points with distances and outward unit normals.
+        The kept points with distances, outward unit normals and uncertainties.
     """
     finite_all = bool(np.isfinite(points).all())
     finite = np.ones(points.shape[0], dtype=bool) if finite_all else np.isfinite(points).all(axis=1)
     pts = points if finite_all else points[finite]
+    err = None
+    if uncertainty is not None:
+        err = uncertainty if finite_all else uncertainty[finite]
     n_finite = pts.shape[0]
     # A cheap box test first: most points of a scan are far away, and only the points inside the
-    # footprint grown by `radius` can be within `radius` of it.
+    # footprint grown by `radius` (plus the largest uncertainty) can be within `radius` of it.
+    grow = radius if err is None or err.size == 0 else radius + float(err.max())
     px = pts[:, 0]
     py = pts[:, 1]
-    box = ((px >= footprint.x_back - radius) & (px <= footprint.x_front + radius)
-           & (np.abs(py) <= footprint.half_width + radius))
+    box = ((px >= footprint.x_back - grow) & (px <= footprint.x_front + grow)
+           & (np.abs(py) <= footprint.half_width + grow))
     if not box.all():
         pts = pts[box]
+        err = None if err is None else err[box]
         px = pts[:, 0]
         py = pts[:, 1]
     dx, dy = footprint_offset(px, py, footprint)
     h = np.hypot(dx, dy)
     outside = h > 0.0
-    keep = outside & (h <= radius)
+    keep = outside & ((h <= radius) if err is None else (h - err <= radius))
     hk = h[keep]
     normal = np.empty((hk.size, 2))
     np.divide(dx[keep], hk, out=normal[:, 0])
@@ -103,11 +135,13 @@ def near_points(
         normal=normal,
         dropped_inside=int(px.size - n_outside),
         dropped_invalid=int(points.shape[0] - n_finite),
+        slack=None if err is None else err[keep],
     )
 
 
 def closest_per_bin(near: PointSet, bins: int) -> IntArray:
-    """Indices into ``near`` of the closest point (smallest ``h``) of each non-empty bearing bin.
+    """Indices into ``near`` of the possibly closest point (smallest lower bound
+    ``max(h - e, 0)``) of each non-empty bearing bin.
 
     Bins are ``bins`` equal sectors of the bearing ``atan2(y, x)`` around ``base_link``.
     """
@@ -118,7 +152,7 @@ def closest_per_bin(near: PointSet, bins: int) -> IntArray:
     np.minimum(idx, bins - 1, out=idx)  # bearing == pi exactly
     # One sort on (bin, distance): h is below the radius of interest (<= 10 m) < 16, so
     # bin * 16 + h orders by bin first, then by distance.
-    order = np.argsort(idx * 16.0 + near.h, kind="stable")
+    order = np.argsort(idx * 16.0 + near.lower, kind="stable")
     sorted_bins = idx[order]
     first = np.empty(order.size, dtype=bool)
     first[0] = True
@@ -133,12 +167,14 @@ def barrier_rows(
 
     Returns:
         ``a`` of shape ``(K, 2)`` (per ``(v, w)``) and ``b`` of shape ``(K,)``, with
-        ``b = min(0, -gamma (h - margin))``.
+        ``b = min(0, -gamma (h - margin))``, ``h`` being the lower bound ``max(h - e, 0)`` of an
+        uncertain point (its normal is the estimate's: moving the estimate towards the body along
+        its normal keeps it).
     """
     p = near.points[select]
     n = near.normal[select]
     a = np.column_stack(formulas.barrier_coefficients(n[:, 0], n[:, 1], p[:, 0], p[:, 1]))
-    b = formulas.barrier_rhs(formulas.ARRAY, near.h[select], gamma, margin)
+    b = formulas.barrier_rhs(formulas.ARRAY, near.lower[select], gamma, margin)
     return a, b
 
 
@@ -202,7 +238,10 @@ def rollout_clear(
     (:func:`~kachaka_lidar_control.core.geometry.arc_sweep_distance`,
     docs/safety.md#the-swept-area-check). Every point must keep at least ``min(clearance, h0)``
     (less a small tolerance), ``h0`` being its current distance: a point already closer than the
-    clearance may not come closer, so escaping and sliding along it remain allowed. This check
+    clearance may not come closer, so escaping and sliding along it remain allowed. An uncertain
+    point (``near.slack``) must keep ``sweep - e >= min(clearance, max(h0 - e, 0))``: every true
+    point within ``e`` of the estimate then keeps the clearance or its own lower bound; one whose
+    lower bound is 0 refuses every motion (the caller stops). This check
     gates every output of the filter (QP and fallback), so the barrier rows' blind spot (a point
     beside the body has a zero rotational coefficient) does not matter.
 
@@ -217,13 +256,15 @@ def rollout_clear(
     travel = formulas.travel_bound(formulas.FLOAT, s_arc, theta, reach)
     # No footprint point moves farther than `travel`, so a point farther than that plus the
     # clearance cannot be reached: leave it out (this keeps the check small).
-    candidate = near.h <= travel + model.clearance
+    lower = near.lower
+    candidate = lower <= travel + model.clearance
     if not np.any(candidate):
         return True, math.inf
     pts = near.points[candidate]
-    h0 = near.h[candidate]
     dist = arc_sweep_distance(pts[:, 0], pts[:, 1], s_arc, theta, footprint)
-    floor = np.minimum(model.clearance, h0)
+    if near.slack is not None:
+        dist = dist - near.slack[candidate]
+    floor = np.minimum(model.clearance, lower[candidate])
     required = floor - np.minimum(1e-4, 0.5 * floor)
     worst = float(np.min(dist - required))
     return worst >= 0.0, worst

@@ -53,7 +53,6 @@ from kachaka_lidar_control.estimation.memory import (
     relative,
     relative_error,
     swept_body_points,
-    toward_footprint,
 )
 from kachaka_lidar_control.estimation.perception import Estimator, Perception
 from kachaka_lidar_control.estimation.scan import ScanRejection, validate_scan
@@ -469,19 +468,21 @@ class Supervisor:
             points_age,
         )
 
-    def _compensated_points(self, points: np.ndarray, effect: TrackPose) -> np.ndarray:
+    def _compensated_points(self, points: np.ndarray,
+                            effect: TrackPose) -> tuple[np.ndarray, np.ndarray]:
         """The scan's and the memory's points in the frame of the pose where the command takes
-        effect, each moved towards the body by the uncertainty of the motion since it was seen."""
+        effect, with the uncertainty [m] of each (the motion since it was seen): the filter
+        bounds each true point's distance by it (safety/geometry.py, "Uncertain points")."""
         at_scan = self._at_scan if self._at_scan is not None else self.motion.pose_at(
             self._scan_time)
         current = relative(effect.pose, compose(at_scan.pose, points)) if points.size else points
         error = relative_error(at_scan, effect.error, effect.chain)
-        current = toward_footprint(current, error, KACHAKA_FOOTPRINT) if error > 0 else current
+        current_errors = np.full(current.shape[0], error)
         remembered, errors = self.memory.points(effect, before=self._scan_time)
         if remembered.shape[0] == 0:
-            return current
-        remembered = toward_footprint(remembered, errors, KACHAKA_FOOTPRINT)
-        return np.concatenate((current, remembered))
+            return current, current_errors
+        return (np.concatenate((current, remembered)),
+                np.concatenate((current_errors, np.asarray(errors, dtype=np.float64))))
 
     def _sweeps_unobserved(self, command: Command, effect: TrackPose) -> bool:
         """Whether turning with ``command`` reaches space no ray has covered since start-up."""
@@ -502,7 +503,7 @@ class Supervisor:
         motion at ``memory.observe_speed``: driving is how the ring gets observed, and a planner
         that only turns would otherwise never start."""
         effect = self.motion.pose_at(now + self.settings.motion.actuation_delay)
-        compensated = self._compensated_points(points, effect)
+        compensated, uncertainty = self._compensated_points(points, effect)
         refused = self._sweeps_unobserved(nominal, effect)
         asked = nominal
         if refused:
@@ -511,7 +512,8 @@ class Supervisor:
                 linear = self.settings.memory.observe_speed
             asked = Command(linear, 0.0)
         result = self._filter(asked, compensated, dt, scan_ok=True, now=now, latency=0.0,
-                              audit_nominal=nominal, refused=refused, effect=effect)
+                              audit_nominal=nominal, refused=refused, effect=effect,
+                              uncertainty=uncertainty)
         return result
 
     def _refuse_unobserved(self, result: FilterResult, effect: TrackPose,
@@ -562,11 +564,12 @@ class Supervisor:
         self, nominal: Command, points: np.ndarray, dt: float, *, scan_ok: bool, now: float,
         latency: float | None = None, made: FilterResult | None = None,
         audit_nominal: Command | None = None, refused: bool = False,
-        effect: TrackPose | None = None,
+        effect: TrackPose | None = None, uncertainty: np.ndarray | None = None,
     ) -> FilterResult:
         try:
             result = made if made is not None else self.command_filter.apply(
-                nominal, points, self._last_output, dt, scan_ok=scan_ok, latency=latency
+                nominal, points, self._last_output, dt, scan_ok=scan_ok, latency=latency,
+                uncertainty=uncertainty,
             )
             if effect is not None:
                 result = self._refuse_unobserved(result, effect, refused, nominal)

@@ -25,11 +25,17 @@ class Recorder:
 
     def __init__(self) -> None:
         self.calls: list[tuple[npt.NDArray[np.float64], float | None]] = []
+        self.uncertainties: list[npt.NDArray[np.float64]] = []
         self.box = BoxFilter(Limits())
 
     def apply(self, nominal: Command, points: npt.NDArray[np.float64] | None, last: Command,
-              dt: float, *, scan_ok: bool, latency: float | None = None) -> FilterResult:
-        self.calls.append((np.zeros((0, 2)) if points is None else np.array(points), latency))
+              dt: float, *, scan_ok: bool, latency: float | None = None,
+              uncertainty: npt.ArrayLike | None = None) -> FilterResult:
+        pts = np.zeros((0, 2)) if points is None else np.array(points)
+        self.calls.append((pts, latency))
+        self.uncertainties.append(np.zeros(pts.shape[0]) if uncertainty is None
+                                  else np.broadcast_to(np.asarray(uncertainty, float),
+                                                       (pts.shape[0],)).copy())
         return self.box.apply(nominal, points, last, dt, scan_ok=scan_ok)
 
 
@@ -95,7 +101,7 @@ def test_points_are_compensated_to_the_instant_the_command_takes_effect() -> Non
     assert nearest == pytest.approx(expected, abs=1e-6)
 
 
-def test_dead_reckoning_uncertainty_moves_points_towards_the_body() -> None:
+def test_dead_reckoning_uncertainty_reaches_the_filter_with_the_points() -> None:
     exact, loose = Recorder(), Recorder()
     for rec, error in ((exact, 0.0), (loose, 0.5)):
         sup = build_supervisor(_settings(dead_reckoning_error=error), command_filter=rec)
@@ -103,10 +109,15 @@ def test_dead_reckoning_uncertainty_moves_points_towards_the_body() -> None:
         for k in range(1, 5):
             sup.on_tick(10.0 + 0.1 * k)
     a, b = exact.calls[-1][0], loose.calls[-1][0]
+    # the points are not moved: the filter bounds their distance by the uncertainty instead
+    np.testing.assert_array_equal(a, b)
+    assert not np.any(exact.uncertainties[-1])
+    e = loose.uncertainties[-1]
+    assert e.shape == (b.shape[0],)
+    assert np.all(e > 0.0)
+    assert np.all(np.isfinite(e))
     ahead_a = a[(a[:, 0] > 1.0) & (np.abs(a[:, 1]) < 0.05)][:, 0].min()
-    ahead_b = b[(b[:, 0] > 1.0) & (np.abs(b[:, 1]) < 0.05)][:, 0].min()
-    assert ahead_b < ahead_a  # the same wall, nearer by the uncertainty
-    assert ahead_a < 3.0 + 0.156  # and the robot's own motion since the scan is taken out
+    assert ahead_a < 3.0 + 0.156  # the robot's own motion since the scan is taken out
 
 
 def test_a_turn_into_never_observed_space_is_refused() -> None:
