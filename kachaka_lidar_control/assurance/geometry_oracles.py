@@ -44,6 +44,7 @@ from kachaka_lidar_control.safety.filter import VelocityFilter
 from kachaka_lidar_control.safety.limits import Limits
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 TOL = 1e-9
 METHOD = "oracle: shapely polygon distances along a Runge-Kutta-integrated motion"
 
@@ -299,6 +300,91 @@ def rollout_gate_oracle(
               f"{cases} scenes: {passed} commands passed, each keeping min(margin, h0) along "
               f"the integrated held-and-braked motion; {refused} refused")
     return PropertyResult("rollout_gate_oracle", METHOD, not unsound and passed > 0, detail,
+                          time.perf_counter() - start)
+
+
+def _uncertain_scene(rng: np.random.Generator, fp: Footprint) -> tuple[FloatArray, FloatArray]:
+    """Estimated points (a :func:`_scene`, some a few millimetres to centimetres off the body)
+    and an uncertainty [m] for each, up to that of dead reckoning without odometry."""
+    pts = _scene(rng, fp)
+    if rng.random() < 0.3:  # an estimate beside a side, closer than its uncertainty may be
+        side = rng.choice([-1.0, 1.0])
+        pts = np.vstack((pts, [[rng.uniform(fp.x_back, fp.x_front),
+                                side * (fp.half_width + rng.uniform(0.002, 0.03))]]))
+    err = rng.choice([0.0, 0.003, 0.055, 0.08]) * rng.uniform(0.0, 1.0, pts.shape[0])
+    return pts, err
+
+
+def _true_points(body: Polygon, est: FloatArray, err: FloatArray, directions: int,
+                 rng: np.random.Generator) -> tuple[FloatArray, IntArray]:
+    """True points on the circle of radius ``err`` around each estimate: ``directions`` equally
+    spaced (randomly rotated) and the worst one for the present pose (straight towards the body,
+    from shapely's nearest point); returns the points and the index of their estimate."""
+    phi = rng.uniform(0.0, 2.0 * math.pi) + np.arange(directions) * (2.0 * math.pi / directions)
+    ring = np.stack((np.cos(phi), np.sin(phi)), axis=1)
+    lines = shapely.shortest_line(shapely.points(est[:, 0], est[:, 1]), body)
+    towards = shapely.get_coordinates(lines).reshape(-1, 2, 2)[:, 1] - est
+    norm = np.hypot(towards[:, 0], towards[:, 1])
+    towards = towards / np.where(norm > 0.0, norm, 1.0)[:, None]
+    dirs = np.concatenate((np.broadcast_to(ring, (est.shape[0], directions, 2)),
+                           towards[:, None, :]), axis=1)
+    true = est[:, None, :] + err[:, None, None] * dirs
+    owner = np.repeat(np.arange(est.shape[0]), directions + 1)
+    return true.reshape(-1, 2), owner
+
+
+def uncertain_gate_oracle(
+    judged: Callable[..., tuple[bool, float]] = safety_geometry.rollout_clear,
+    fp: Footprint = KACHAKA_FOOTPRINT, cases: int = 200, directions: int = 8,
+) -> PropertyResult:
+    """The roll-out gate on uncertain points protects every true point within the uncertainty.
+
+    Estimates ``q`` with uncertainties ``e`` go through ``safety.geometry.near_points`` into the
+    gate; for a command it passes, every true point ``p`` on the circle of radius ``e`` around
+    ``q`` (``directions`` of them and the worst one for the present pose) must keep, along the
+    integrated held-and-braked motion, ``min(clearance, max(h(q) - e, 0))`` less the gate's
+    tolerance (``h`` here is shapely's distance, not the running one).
+    """
+    start = time.perf_counter()
+    rng = np.random.default_rng(145)
+    cfg, lim = VelocityFilterConfig(), Limits()
+    model = safety_geometry.RolloutModel(cfg.horizon, lim.emergency_decel,
+                                         lim.emergency_angular_decel, cfg.check_margin,
+                                         cfg.check_step)
+    body = body_polygon(fp)
+    r = reach(body)
+    unsound: list[str] = []
+    passed = refused = 0
+    for k in range(cases):
+        est, err = _uncertain_scene(rng, fp)
+        inside = oracle_distance(body, est[:, 0], est[:, 1]) <= 0.0
+        est, err = est[~inside], err[~inside]
+        v = float(rng.uniform(-0.1, lim.max_linear_speed))
+        w = float(rng.choice([rng.uniform(-1.57, 1.57), 0.0]))
+        near = safety_geometry.near_points(est, fp, cfg.radius_of_interest, err)
+        ok, _ = judged(v, w, near, fp, model)
+        if not ok:
+            refused += 1
+            continue
+        passed += 1
+        true, owner = _true_points(body, est, err, directions, rng)
+        floor = np.minimum(cfg.check_margin, np.maximum(
+            oracle_distance(body, est[:, 0], est[:, 1]) - err, 0.0))[owner]
+        need = floor - np.minimum(1e-4, 0.5 * floor)
+        speeds, duration = held_then_braked(v, w, cfg.horizon, lim.emergency_decel,
+                                            lim.emergency_angular_decel)
+        motion = integrate(speeds, duration, 5e-4, abs(v) + abs(w) * r)
+        slack = swept_minimum(body, true, motion) + motion.delta + TOL - need
+        if slack.size and slack.min() < 0.0:
+            i = int(np.argmin(slack))
+            unsound.append(f"case {k}: ({v:.4f}, {w:.4f}) passed, true point "
+                           f"({true[i, 0]:.4f}, {true[i, 1]:.4f}) within {err[owner[i]]:.4f} m "
+                           f"of its estimate short by {-slack[i]:.3g} m")
+    detail = ("; ".join(unsound[:4]) if unsound else
+              f"{cases} scenes: {passed} commands passed, every true point within the "
+              f"uncertainty ({directions} directions and the worst) keeping "
+              f"min(margin, max(h - e, 0)) along the integrated motion; {refused} refused")
+    return PropertyResult("uncertain_gate_oracle", METHOD, not unsound and passed > 0, detail,
                           time.perf_counter() - start)
 
 

@@ -748,6 +748,8 @@ def all_checks() -> tuple[Check, ...]:
          (arc_sweep_distance,)),
         ("oracle", "rollout_gate_oracle", "oracle", oracles.rollout_gate_oracle,
          (rollout_clear, arc_extent, near_points, f.arc_extent, f.travel_bound)),
+        ("oracle", "uncertain_gate_oracle", "oracle", oracles.uncertain_gate_oracle,
+         (rollout_clear, near_points, arc_extent)),
         ("oracle", "filter_output_oracle", "oracle", oracles.filter_output_oracle,
          (VelocityFilter.apply,)),
         ("supervisor", "supervisor_exhaustive", "enumeration", exhaustive.supervisor_exhaustive,

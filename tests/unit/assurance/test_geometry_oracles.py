@@ -7,6 +7,7 @@ import numpy as np
 from kachaka_lidar_control.assurance import geometry_oracles as oracles
 from kachaka_lidar_control.core import geometry
 from kachaka_lidar_control.core.values import Command, Footprint
+from kachaka_lidar_control.estimation.memory import toward_footprint
 from kachaka_lidar_control.safety import geometry as safety_geometry
 from kachaka_lidar_control.safety.base import FilterResult
 from kachaka_lidar_control.safety.config import VelocityFilterConfig
@@ -59,6 +60,25 @@ def test_rollout_oracle_catches_a_gate_that_forgets_braking() -> None:
         return safety_geometry.rollout_clear(v, w, near, fp, short)
 
     assert not oracles.rollout_gate_oracle(no_braking, cases=60).holds
+
+
+def test_uncertain_gate_protects_every_true_point() -> None:
+    result = oracles.uncertain_gate_oracle()
+    assert result.holds, result.detail
+
+
+def test_uncertain_gate_oracle_catches_the_points_moved_towards_the_current_body() -> None:
+    # the form before issue 13 item 1: each estimate moved e towards the present footprint,
+    # judged as an exact point (the swept area is not the present footprint)
+    radius = VelocityFilterConfig().radius_of_interest
+
+    def moved(v: float, w: float, near: safety_geometry.PointSet, fp: Footprint,
+              model: safety_geometry.RolloutModel) -> tuple[bool, float]:
+        pts = toward_footprint(near.points, near.uncertainty, fp)
+        return safety_geometry.rollout_clear(v, w, safety_geometry.near_points(pts, fp, radius),
+                                             fp, model)
+
+    assert not oracles.uncertain_gate_oracle(moved).holds
 
 
 def test_filter_outputs_keep_the_margin() -> None:
