@@ -58,7 +58,11 @@ def trace(kalman: bool, settle: bool = False) -> dict[str, Any]:
 
     ``settle``: call ``Supervisor.settle`` after every decision, as the node does after its
     publish (the deferred bookkeeping must not change a later decision either)."""
-    settings = Settings.from_parameters({"planner": "reactive", "estimation.kalman": kalman})
+    # the clearance-rate stop off: the rooms are swapped every HOLD scans, which it rightly reads
+    # as things closing on the robot, and the golden file predates it (its own tests:
+    # test_closing_stop.py)
+    settings = Settings.from_parameters({"planner": "reactive", "estimation.kalman": kalman,
+                                         "closing.enabled": False})
     records: list[AuditRecord] = []
     sup = build_supervisor(settings, audit=AuditTrail([records.append]),
                            budget_clock=frozen_clock)
