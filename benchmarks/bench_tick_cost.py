@@ -13,7 +13,9 @@ the planner factories of a copied registry and the command filter object. Stages
 
 Wall time is ``time.perf_counter``; CPU time is ``time.thread_time`` (the difference is time the
 process was preempted: these machines are shared). Scans are random rooms
-(``kachaka_lidar_control.sim.scenes``), seeded, fed at 40 Hz of simulated time.
+(``kachaka_lidar_control.sim.scenes``), seeded, fed at 40 Hz of simulated time. The
+clearance-rate stop (``closing.*``) is off: independent rooms on consecutive scans read as
+obstacles closing, so with it on the filter would never run; its own cost is not in the table.
 
 ``--gap-ms G`` sleeps G ms before each decision (not timed), as the node idles between scans: on a
 shared machine the caches are then cold when the decision starts, and the same code costs more
@@ -124,7 +126,11 @@ def make_filter(kind: str) -> Any:
 
 def instrumented(planner: str, watch: Stopwatch, filter_kind: str = "node") -> Supervisor:
     """A default supervisor (as the node builds it) with its stages timed."""
-    sup = build_supervisor(Settings().with_planner(planner), registry=timed_registry(watch),
+    # The clearance-rate stop off: every scan here is an independent random room, which it rightly
+    # reads as obstacles closing on the robot; it would answer every decision with a stop and the
+    # filter, the stage this table is about, would never run.
+    settings = Settings.from_parameters({"planner": planner, "closing.enabled": False})
+    sup = build_supervisor(settings, registry=timed_registry(watch),
                            command_filter=make_filter(filter_kind))
     sup.estimator = _Timed(sup.estimator, "update", "estimation", watch)  # type: ignore[assignment]
     sup.machine = _Timed(sup.machine, "handle", "machine", watch)  # type: ignore[assignment]
