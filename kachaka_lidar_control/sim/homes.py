@@ -31,7 +31,8 @@ What a scene is made of, seen in the LiDAR's plane (0.105 m above the floor):
   ahead (the mover key ``react``): a person pauses while the robot is within
   ``PERSON_REACT_M`` of them inside ``REACT_HALF_ANGLE_DEG`` of where they walk (a walking person
   looks ahead, at the floor about two steps in front when the footing matters: Patla and Vickers,
-  Exp. Brain Res. 148, 2003; 0.5 m is less, so they notice later than a real person), a pet
+  Exp. Brain Res. 148:133-138, 2003, doi:10.1007/s00221-002-1246-y; 0.5 m is less, so they
+  notice later than a real person), a pet
   within the shorter ``PET_REACT_M`` (cats and dogs weave round obstacles and pass close to feet
   and furniture, so they stop later; the shorter distance is also the harder case for the robot).
   Neither sees behind itself: a robot driving back into a mover is still a contact.
