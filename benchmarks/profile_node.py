@@ -25,16 +25,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from benchmarks.common import isolate, machine_line
-from kachaka_lidar_control.assurance.latency import (
-    NO_KALMAN,
-    SCENE_A,
-    SCENE_B,
-    alternate,
-    learn_scenes,
-)
+from kachaka_lidar_control.assurance.latency import NO_KALMAN, alternate_every_scan
 from kachaka_lidar_control.ros.probe import ThreadedProbe
 from kachaka_lidar_control.ros.processes import NodeProcess, child_env
-from kachaka_lidar_control.ros.synthetic import scene
 
 
 def parse(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -62,16 +55,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             if not probe.wait_for_controller(60.0):
                 raise RuntimeError(f"the node did not come up:\n{proc.output()[-2000:]}")
-            a, b = scene(*SCENE_A, args.rays), scene(*SCENE_B, args.rays)
-            c_a, c_b = learn_scenes(probe, a, b, args.rate)
-            n = round(args.seconds * args.rate)
-            _, lat = alternate(probe, a, b, c_a - c_b, period=1.0 / args.rate, n=n, block=1)
+            lat = alternate_every_scan(probe, args.rays, args.rate, args.seconds)
         finally:
             probe.close()
             status = proc.stop(timeout=30.0)
         if status != 0 or not out.exists():
             raise RuntimeError(f"the node exited {status} without a profile:\n"
                                f"{proc.output()[-2000:]}")
+        n = len(lat)
         got = [x for x in lat if x is not None]
         print(f"# {n} scans alternating at {args.rate:g} Hz, {args.rays} rays, "
               f"{len(got)} matched; finished with load average {os.getloadavg()}")

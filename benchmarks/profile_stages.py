@@ -49,16 +49,9 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.common import isolate, machine_line, percentiles
-from kachaka_lidar_control.assurance.latency import (
-    NO_KALMAN,
-    SCENE_A,
-    SCENE_B,
-    alternate,
-    learn_scenes,
-)
+from kachaka_lidar_control.assurance.latency import NO_KALMAN, alternate_every_scan
 from kachaka_lidar_control.ros.probe import ThreadedProbe
 from kachaka_lidar_control.ros.processes import NodeProcess, child_env
-from kachaka_lidar_control.ros.synthetic import scene
 
 STAGES = ("arrival", "convert", "validate", "estimation", "memory", "pose_at", "machine",
           "planner", "compensate", "unobserved", "filter", "publish", "to_publish",
@@ -248,10 +241,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 if not probe.wait_for_controller(60.0):
                     raise RuntimeError(f"the node did not come up:\n{proc.output()[-2000:]}")
-                a, b = scene(*SCENE_A, args.rays), scene(*SCENE_B, args.rays)
-                c_a, c_b = learn_scenes(probe, a, b, rate)
-                n = round(args.seconds * rate)
-                _, lat = alternate(probe, a, b, c_a - c_b, period=1.0 / rate, n=n, block=1)
+                lat = alternate_every_scan(probe, args.rays, rate, args.seconds)
+                n = len(lat)
             finally:
                 probe.close()
                 status = proc.stop(timeout=30.0)

@@ -26,6 +26,7 @@ import numpy.typing as npt
 from sensor_msgs.msg import LaserScan
 
 from kachaka_lidar_control.ros.probe import ThreadedProbe
+from kachaka_lidar_control.ros.synthetic import scene
 
 SCENE_A = (3.0, 3.0, 3.0)  # FORWARD: the planner is consulted
 SCENE_B = (0.5, 0.5, 3.0)  # front and right blocked: ROTATE_LEFT
@@ -136,3 +137,16 @@ def alternate(
     horizon = [switches[i + 2][0] if i + 2 < len(switches) else switches[i][0] + 2 * block * period
                for i in range(len(switches))]
     return switches, match(times, signs, switches, horizon)
+
+
+def alternate_every_scan(
+    probe: ThreadedProbe, rays: int, rate: float, seconds: float
+) -> list[float | None]:
+    """Scenes A and B of ``rays`` rays, learnt (:func:`learn_scenes`), then switched on every scan
+    at ``rate`` for ``seconds``: the latency [s] of each of the ``round(seconds * rate)`` switches
+    (None: lost)."""
+    a, b = scene(*SCENE_A, rays), scene(*SCENE_B, rays)
+    c_a, c_b = learn_scenes(probe, a, b, rate)
+    _, lat = alternate(probe, a, b, c_a - c_b, period=1.0 / rate, n=round(seconds * rate),
+                       block=1)
+    return lat
