@@ -267,6 +267,15 @@ def _scene(rng: np.random.Generator, fp: Footprint) -> FloatArray:
     return pts
 
 
+def _default_gate() -> tuple[VelocityFilterConfig, Limits, safety_geometry.RolloutModel]:
+    """The default filter settings and limits, and the roll-out model the gate is judged with
+    (built here from them, not by the filter's own code)."""
+    cfg, lim = VelocityFilterConfig(), Limits()
+    return cfg, lim, safety_geometry.RolloutModel(cfg.horizon, lim.emergency_decel,
+                                                  lim.emergency_angular_decel, cfg.check_margin,
+                                                  cfg.check_step)
+
+
 def rollout_gate_oracle(
     judged: Callable[..., tuple[bool, float]] = safety_geometry.rollout_clear,
     fp: Footprint = KACHAKA_FOOTPRINT, cases: int = 150,
@@ -274,10 +283,7 @@ def rollout_gate_oracle(
     """The roll-out gate passes a command only when the integrated motion keeps its promise."""
     start = time.perf_counter()
     rng = np.random.default_rng(143)
-    cfg, lim = VelocityFilterConfig(), Limits()
-    model = safety_geometry.RolloutModel(cfg.horizon, lim.emergency_decel,
-                                         lim.emergency_angular_decel, cfg.check_margin,
-                                         cfg.check_step)
+    cfg, lim, model = _default_gate()
     body = body_polygon(fp)
     unsound: list[str] = []
     passed = refused = 0
@@ -347,10 +353,7 @@ def uncertain_gate_oracle(
     """
     start = time.perf_counter()
     rng = np.random.default_rng(145)
-    cfg, lim = VelocityFilterConfig(), Limits()
-    model = safety_geometry.RolloutModel(cfg.horizon, lim.emergency_decel,
-                                         lim.emergency_angular_decel, cfg.check_margin,
-                                         cfg.check_step)
+    cfg, lim, model = _default_gate()
     body = body_polygon(fp)
     r = reach(body)
     unsound: list[str] = []
