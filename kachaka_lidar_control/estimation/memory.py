@@ -606,7 +606,7 @@ class ObstacleMemory:
         """
         self.settle()
         ranges = np.asarray(scan.ranges, dtype=np.float64)
-        reach = _reach(ranges, scan.range_min, scan.range_max)
+        reach = ray_reach(ranges, scan.range_min, scan.range_max)
         self._forget(stamp, at, scan, reach)
         self._unsettled = (scan, reach, points.copy(), at.pose)
         if not self.config.enabled or points.size == 0:
@@ -699,7 +699,7 @@ class ObstacleMemory:
         return not bool(np.all(self.seen_grid.seen(compose(at, body_points))))
 
 
-def _reach(ranges: FloatArray, range_min: float, range_max: float) -> FloatArray:
+def ray_reach(ranges: FloatArray, range_min: float, range_max: float) -> FloatArray:
     """How far [m] each ray vouches for what it saw (REP 117): its reading when valid, the range
     for a free ``+inf``, ``range_min`` for a too-close one, 0 for an invalid one."""
     finite = np.isfinite(ranges)

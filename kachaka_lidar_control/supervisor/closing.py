@@ -48,6 +48,7 @@ from kachaka_lidar_control.estimation.memory import (
     LaserMount,
     TrackPose,
     compose,
+    ray_reach,
     relative,
     relative_error,
 )
@@ -139,18 +140,6 @@ class _Reference:
     reach: FloatArray       # how far each ray vouches for free space [m]
     angle_min: float
     angle_increment: float
-
-
-def ray_reach(ranges: FloatArray, range_min: float, range_max: float) -> FloatArray:
-    """How far [m] each ray saw free space: its reading when valid, ``range_max`` for a free
-    ``+inf``, ``range_min`` for a too-close reading (REP 117), 0 for anything else."""
-    finite = np.isfinite(ranges)
-    out = np.zeros_like(ranges)
-    valid = finite & (ranges >= range_min) & (ranges <= range_max)
-    out[valid] = ranges[valid]
-    out[ranges == np.inf] = range_max
-    out[(finite & (ranges > 0.0) & (ranges < range_min)) | (ranges == -np.inf)] = range_min
-    return out
 
 
 def moved_in(local: FloatArray, ref: _Reference, mount: LaserMount, tolerance: float,
