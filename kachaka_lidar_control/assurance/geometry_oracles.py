@@ -24,6 +24,7 @@ Invariants: nothing here is used by the running robot; units m, s, rad.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -75,7 +76,7 @@ class Motion:
 
 
 def integrate(speeds: Callable[[float], tuple[float, float]], duration: float,
-              max_step_m: float, speed_bound: float) -> Motion:
+              max_step_m: float, speed_bound: float, knots: tuple[float, ...] = ()) -> Motion:
     """RK4 integration of ``x' = v cos(yaw), y' = v sin(yaw), yaw' = w`` from the origin.
 
     Args:
@@ -83,26 +84,34 @@ def integrate(speeds: Callable[[float], tuple[float, float]], duration: float,
         duration: how long [s].
         max_step_m: wanted largest body-point displacement per step [m].
         speed_bound: an upper bound of ``|v| + |w| R`` over the motion [m/s].
+        knots: times [s] where ``speeds`` has a kink (the start of braking): every one is a
+            step boundary, so that no step integrates across it (RK4's error bound needs
+            smooth speeds within a step).
     """
-    n = max(1, math.ceil(duration * speed_bound / max_step_m)) if duration > 0 else 1
-    dt = duration / n
+    edges = [0.0, *sorted(t for t in knots if 0.0 < t < duration), max(duration, 0.0)]
+    times = [0.0]
+    for a, b in itertools.pairwise(edges):
+        n = max(1, math.ceil((b - a) * speed_bound / max_step_m))
+        times += [a + (b - a) * (i + 1) / n for i in range(n)]
     state = np.zeros(3)
-    out = np.empty((n + 1, 3))
+    out = np.empty((len(times), 3))
     out[0] = state
 
     def f(t: float, s: FloatArray) -> FloatArray:
         v, w = speeds(t)
         return np.array([v * math.cos(s[2]), v * math.sin(s[2]), w])
 
-    for i in range(n):
-        t = i * dt
+    widest = 0.0
+    for i in range(len(times) - 1):
+        t, dt = times[i], times[i + 1] - times[i]
+        widest = max(widest, dt)
         k1 = f(t, state)
         k2 = f(t + dt / 2, state + dt / 2 * k1)
         k3 = f(t + dt / 2, state + dt / 2 * k2)
         k4 = f(t + dt, state + dt * k3)
         state = state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         out[i + 1] = state
-    return Motion(out, speed_bound * dt)
+    return Motion(out, speed_bound * widest)
 
 
 def swept_minimum(body: Polygon, points: FloatArray, motion: Motion) -> FloatArray:
@@ -241,7 +250,7 @@ def _promise_kept(body: Polygon, points: FloatArray, v: float, w: float, horizon
     motion, up to the sampling bound; returns ``(kept, smallest slack)``."""
     speeds, duration = held_then_braked(v, w, horizon, decel, angular_decel)
     r = reach(body)
-    motion = integrate(speeds, duration, 5e-4, abs(v) + abs(w) * r)
+    motion = integrate(speeds, duration, 5e-4, abs(v) + abs(w) * r, (horizon,))
     h0 = oracle_distance(body, points[:, 0], points[:, 1])
     sampled = swept_minimum(body, points, motion)
     need = np.minimum(clearance, h0) - 1e-4
@@ -376,7 +385,7 @@ def uncertain_gate_oracle(
         need = floor - np.minimum(1e-4, 0.5 * floor)
         speeds, duration = held_then_braked(v, w, cfg.horizon, lim.emergency_decel,
                                             lim.emergency_angular_decel)
-        motion = integrate(speeds, duration, 5e-4, abs(v) + abs(w) * r)
+        motion = integrate(speeds, duration, 5e-4, abs(v) + abs(w) * r, (cfg.horizon,))
         slack = swept_minimum(body, true, motion) + motion.delta + TOL - need
         if slack.size and slack.min() < 0.0:
             i = int(np.argmin(slack))
@@ -429,4 +438,245 @@ def filter_output_oracle(
               "min(margin, h0) from every point of the scene along the integrated motion held "
               "for latency + hold and braked at the emergency decelerations")
     return PropertyResult("filter_output_oracle", METHOD, not bad and moving > 0, detail,
+                          time.perf_counter() - start)
+
+
+# -- completeness of the gate -------------------------------------------------------------------
+
+COMPLETE_SLACK = 1e-6
+"""[m] Slack of :func:`rollout_gate_complete` beyond the oracle's own sampling bound: float
+rounding in the gate and the bound ``|a| (|s| + reach)`` (< 5e-7 m here) that
+``arc_sweep_distance`` subtracts on its straight branch (``|a| < 1e-6`` rad)."""
+
+
+def distances_along(body: Polygon, points: FloatArray, poses: FloatArray) -> FloatArray:
+    """``(P, N)`` shapely distances of each world point to the body at each pose."""
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    dx = points[None, :, 0] - poses[:, 0:1]
+    dy = points[None, :, 1] - poses[:, 1:2]
+    bx, by = c * dx + s * dy, -s * dx + c * dy  # into the body frame of each pose
+    flat = oracle_distance(body, bx.ravel(), by.ravel())
+    return flat.reshape(bx.shape)
+
+
+def certified_minimum(body: Polygon, points: FloatArray, motion: Motion,
+                      near_enough: float = math.inf) -> tuple[FloatArray, FloatArray]:
+    """Bounds ``(lower, upper)`` of each point's exact smallest distance over the motion.
+
+    ``upper`` is the smallest sampled distance (the exact minimum is no larger). Between two
+    consecutive poses no body point moves more than ``delta``, a fraction ``t`` of the step at
+    most ``t delta`` from the first and ``(1 - t) delta`` from the second, and a distance is
+    1-Lipschitz: the distance in between is at least ``(d_i + d_{i+1} - delta) / 2``, so
+    ``lower`` is the smallest of those (less the integration error ``TOL``). A point whose
+    distance now, less the whole motion's displacement bound, exceeds ``near_enough`` [m] is
+    bounded by that alone (lower = that, upper = its distance now), without the poses.
+    """
+    now = oracle_distance(body, points[:, 0], points[:, 1])
+    path = motion.delta * (motion.poses.shape[0] - 1)
+    lower, upper = now - path - TOL, now.copy()
+    close = lower <= near_enough
+    if not np.any(close):
+        return lower, upper
+    d = distances_along(body, points[close], motion.poses)
+    upper[close] = d.min(axis=0)
+    if d.shape[0] == 1:
+        lower[close] = upper[close] - TOL
+    else:
+        between = 0.5 * (d[:-1] + d[1:] - motion.delta)
+        lower[close] = np.minimum(between.min(axis=0), upper[close]) - TOL
+    return lower, upper
+
+
+@dataclass(frozen=True)
+class GateCase:
+    """One command and the points (with uncertainties [m]) the gate judges it against.
+
+    Attributes:
+        v: linear speed [m/s]; w: yaw rate [rad/s].
+        points: ``(N, 2)`` estimated points [m]; err: ``(N,)`` their uncertainty [m].
+        step: largest body-point displacement [m] per integration step of the oracle.
+        kind: what the case is for (reported).
+    """
+
+    v: float
+    w: float
+    points: FloatArray
+    err: FloatArray
+    step: float
+    kind: str
+
+
+def _grazing_cases(fp: Footprint, clearance: float, horizon: float, decel: float,
+                   angular_decel: float) -> list[GateCase]:
+    """Points placed (by geometry worked out here, not the gate's) so that their exact clearance
+    along a short motion lies a few tens of micrometres on either side of the required one:
+    dead ahead of a straight motion, beside a side the body slides along, on the circle a front
+    corner sweeps turning in place, with and without uncertainty; and the fail-closed cases."""
+    cases: list[GateCase] = []
+    xf, hw = fp.x_front, fp.half_width
+    fine = 1e-5
+
+    def one(v: float, w: float, x: float, y: float, e: float, kind: str,
+            step: float = fine) -> None:
+        cases.append(GateCase(v, w, np.array([[x, y]]), np.array([e]), step, kind))
+
+    for v in (0.02, 0.05):
+        s = v * horizon + v * v / (2.0 * decel)  # distance the front edge travels
+        for e in (0.0, 0.003):
+            for c in (clearance + 1e-4, clearance + 3e-5, clearance - 3e-5, clearance - 1.5e-4):
+                for y in (0.0, 0.6 * hw, hw):
+                    one(v, 0.0, xf + s + c + e, y, e, "ahead")
+    # Beside a side: the body slides along the point at its own distance h0 < clearance.
+    for h0 in (0.004, 2e-4, 5e-5):
+        for e in (0.0, 0.002):
+            for x, side in ((0.0, 1.0), (0.1, -1.0)):
+                one(0.05, 0.0, x, side * (hw + h0 + e), e, "slide")
+    # Ahead and closer than the clearance: h0 = s + c, the floor is h0; a motion of s = 0.5e-4
+    # (within the tolerance) passes, one of 1.5e-4 comes too close.
+    for s_target in (0.5e-4, 1.5e-4):
+        v = 2.0 * decel * (-horizon + math.sqrt(horizon * horizon + 2.0 * s_target / decel)) / 2.0
+        for c in (0.004, 2e-4):
+            one(v, 0.0, xf + s_target + c, 0.3 * hw, 0.0, "ahead within clearance", 1e-7)
+    cases += _corner_cases(fp, clearance, horizon, angular_decel)
+    # Fail closed: a true point that may already touch the body refuses even standing still.
+    cases.append(GateCase(0.0, 0.0, np.array([[xf + 0.001, 0.0]]), np.array([0.002]), fine,
+                          "lower bound 0"))
+    cases.append(GateCase(0.05, 0.0, np.array([[xf + 0.001, 0.0]]), np.array([0.002]), fine,
+                          "lower bound 0"))
+    return cases
+
+
+def _corner_cases(fp: Footprint, clearance: float, horizon: float,
+                  angular_decel: float) -> list[GateCase]:
+    """Turning in place: a point at radius ``corner + c`` on the arc the front-left (w > 0) or
+    front-right (w < 0) corner sweeps is exactly ``c`` from the body at the closest instant
+    (the whole body lies within that radius, and the corner passes the point's bearing)."""
+    cases: list[GateCase] = []
+    corner = math.hypot(fp.x_front, fp.half_width)
+    for w in (0.1, -0.15):
+        sweep = abs(w) * horizon + w * w / (2.0 * angular_decel)
+        start = math.atan2(fp.half_width, fp.x_front)
+        for e in (0.0, 0.003):
+            for c in (clearance + 1e-4, clearance + 3e-5, clearance - 3e-5, clearance - 1.5e-4):
+                phi = math.copysign(start + 0.5 * sweep, w)
+                r = corner + c + e
+                cases.append(GateCase(0.0, w, np.array([[r * math.cos(phi), r * math.sin(phi)]]),
+                                      np.array([e]), 1e-5, "corner"))
+    return cases
+
+
+def _gate_cases(rng: np.random.Generator, fp: Footprint, body: Polygon, cases: int,
+                horizon: float, decel: float, angular_decel: float,
+                clearance: float) -> list[GateCase]:
+    """Random scenes (as the soundness oracles'), with and without uncertainty, commands from
+    standing still to the speed box's corners, nothing near, and the grazing cases."""
+    out: list[GateCase] = []
+    for k in range(cases):
+        if k % 2:
+            pts, err = _uncertain_scene(rng, fp)
+        else:
+            pts = _scene(rng, fp)
+            err = np.zeros(pts.shape[0])
+        keep = oracle_distance(body, pts[:, 0], pts[:, 1]) > 0.0
+        v = float(rng.choice([rng.uniform(-0.1, 0.3), 0.0, 0.3, 0.02]))
+        w = float(rng.choice([rng.uniform(-1.57, 1.57), 0.0, 1.57, -0.3]))
+        out.append(GateCase(v, w, pts[keep], err[keep], 5e-4, "random"))
+    far = np.array([[3.0, 0.0], [-2.0, 1.5], [0.0, -2.5]])
+    for v, w in ((0.0, 0.0), (0.3, 0.0), (0.3, 1.57), (0.0, -1.57), (-0.1, 0.5)):
+        out.append(GateCase(v, w, np.zeros((0, 2)), np.zeros(0), 5e-4, "nothing"))
+        out.append(GateCase(v, w, far, np.zeros(3), 5e-4, "nothing near"))
+    return out + _grazing_cases(fp, clearance, horizon, decel, angular_decel)
+
+
+Motions = dict[tuple[float, float, float], Motion]
+
+
+def _case_margins(body: Polygon, case: GateCase,
+                  motions: Motions) -> tuple[FloatArray, FloatArray]:
+    """Bounds of each point's clearance beyond the gate's promise over the case's motion,
+    ``(lower, upper)`` [m]; a case the coarse sampling leaves undecided is integrated again
+    5 times finer, once (``motions`` caches the integrations by command and step)."""
+    cfg, lim, _ = _default_gate()
+    h0 = oracle_distance(body, case.points[:, 0], case.points[:, 1])
+    floor = np.minimum(cfg.check_margin, np.maximum(h0 - case.err, 0.0))
+    need = floor - np.minimum(1e-4, 0.5 * floor)
+    low = high = np.zeros(0)
+    for step in (case.step, case.step / 5.0):
+        key = (case.v, case.w, step)
+        if key not in motions:
+            speeds, duration = held_then_braked(case.v, case.w, cfg.horizon, lim.emergency_decel,
+                                                lim.emergency_angular_decel)
+            motions[key] = integrate(speeds, duration, step,
+                                     abs(case.v) + abs(case.w) * reach(body), (cfg.horizon,))
+        lower, upper = certified_minimum(body, case.points, motions[key], cfg.check_margin + 1e-3)
+        low, high = lower - case.err - need, upper - case.err - need
+        if low.size == 0 or low.min() >= COMPLETE_SLACK or high.min() < -COMPLETE_SLACK:
+            break
+    return low, high
+
+
+def rollout_gate_complete(
+    judged: Callable[..., tuple[bool, float]] = safety_geometry.rollout_clear,
+    fp: Footprint = KACHAKA_FOOTPRINT, cases: int = 80,
+) -> PropertyResult:
+    """The roll-out gate passes every command that keeps each point's floor, and refuses the
+    ones that do not (the other side of :func:`rollout_gate_oracle`).
+
+    For each case the oracle integrates the held-and-braked motion and bounds every point's
+    exact smallest distance (:func:`certified_minimum`). The gate's promise per point is
+    ``min(clearance, max(h0 - e, 0))`` less its stated tolerance ``min(1e-4, floor / 2)``
+    (``rollout_clear``), ``h0`` shapely's distance now; the smallest distance of any true point
+    within ``e`` of the estimate is exactly the estimate's less ``e``. When every point's lower
+    bound less ``e`` keeps the promise plus :data:`COMPLETE_SLACK`, the gate must pass; when some
+    point's upper bound less ``e`` is below it by that slack, the gate must refuse and report
+    that point's shortfall as ``worst``. Non-finite commands must be refused. The cases that
+    fall between are counted as undecided.
+    """
+    start = time.perf_counter()
+    rng = np.random.default_rng(146)
+    cfg, lim, model = _default_gate()
+    body = body_polygon(fp)
+    bad: list[str] = []
+    counts = {"pass": 0, "refuse": 0, "undecided": 0}
+    tight = 0
+    motions: Motions = {}
+    all_cases = _gate_cases(rng, fp, body, cases, cfg.horizon, lim.emergency_decel,
+                            lim.emergency_angular_decel, cfg.check_margin)
+    for k, case in enumerate(all_cases):
+        near = safety_geometry.near_points(case.points, fp, cfg.radius_of_interest, case.err)
+        ok, worst = judged(case.v, case.w, near, fp, model)
+        margin_low, margin_high = _case_margins(body, case, motions)
+        label = f"case {k} ({case.kind}, v={case.v:.6g}, w={case.w:.6g})"
+        if margin_low.size == 0 or margin_low.min() >= COMPLETE_SLACK:
+            counts["pass"] += 1
+            tight += bool(margin_low.size and margin_low.min() < 1e-3)
+            if not ok:
+                bad.append(f"{label} refused, yet every point keeps its floor by "
+                           f"{margin_low.min() if margin_low.size else math.inf:.3g} m")
+        elif margin_high.min() < -COMPLETE_SLACK:
+            counts["refuse"] += 1
+            short = float(margin_high.min())
+            if ok:
+                bad.append(f"{label} passed, yet a point comes {-short:.3g} m too close")
+            elif not (margin_low.min() - COMPLETE_SLACK <= worst <= short + COMPLETE_SLACK):
+                bad.append(f"{label}: worst {worst:.6g} m outside the integrated "
+                           f"[{margin_low.min():.6g}, {short:.6g}]")
+        else:
+            counts["undecided"] += 1
+    points = np.array([[fp.x_front + 0.3, 0.0]])
+    for v, w in ((math.nan, 0.0), (0.1, math.inf), (-math.inf, math.nan)):
+        for pts in (points, np.zeros((0, 2))):
+            ok, _ = judged(v, w, safety_geometry.near_points(pts, fp, cfg.radius_of_interest),
+                           fp, model)
+            counts["refuse"] += 1
+            if ok:
+                bad.append(f"non-finite command ({v}, {w}) passed with {len(pts)} points")
+    holds = not bad and counts["pass"] > 0 and counts["refuse"] > 0 and tight > 0
+    detail = ("; ".join(bad[:4]) if bad else
+              f"{len(all_cases) + 6} cases: {counts['pass']} commands every point of which "
+              f"keeps its floor (less the gate's tolerance) + {COMPLETE_SLACK:g} m along the "
+              f"integrated motion, all passed ({tight} of them by less than 1 mm); "
+              f"{counts['refuse']} that do not (non-finite commands included), all refused "
+              f"with the shortfall as worst; {counts['undecided']} within the sampling bound")
+    return PropertyResult("rollout_gate_complete", METHOD, holds, detail,
                           time.perf_counter() - start)

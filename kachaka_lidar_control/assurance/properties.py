@@ -48,6 +48,7 @@ def subject_name(obj: Any) -> str:
             living under another name, an object without a module).
     """
     target = getattr(obj, "__func__", obj)  # a bound method names its function
+    target = target.fget if isinstance(target, property) else target  # a property its getter
     module = getattr(target, "__module__", None)
     qualname = getattr(target, "__qualname__", None)
     if not isinstance(module, str) or not isinstance(qualname, str) or "<locals>" in qualname:
@@ -55,6 +56,7 @@ def subject_name(obj: Any) -> str:
     found: Any = importlib.import_module(module)
     for part in qualname.split("."):
         found = getattr(found, part)
-    if getattr(found, "__func__", found) is not target:
+    found = found.fget if isinstance(found, property) else getattr(found, "__func__", found)
+    if found is not target:
         raise ValueError(f"{module}:{qualname} does not resolve to {obj!r}")
     return f"{module}:{qualname}"

@@ -644,6 +644,7 @@ def all_checks() -> tuple[Check, ...]:
     """Every property of the safety case, in report order, with its kind and its subjects."""
     from kachaka_lidar_control.assurance import exhaustive
     from kachaka_lidar_control.assurance import geometry_oracles as oracles
+    from kachaka_lidar_control.assurance import point_oracles as direct
     from kachaka_lidar_control.core.geometry import (
         arc_sweep_distance,
         footprint_distance,
@@ -656,7 +657,14 @@ def all_checks() -> tuple[Check, ...]:
     from kachaka_lidar_control.safety import formulas as f
     from kachaka_lidar_control.safety.base import clamp_to_box
     from kachaka_lidar_control.safety.config import braking_consistency_violations
-    from kachaka_lidar_control.safety.geometry import arc_extent, barrier_rows, rollout_poses
+    from kachaka_lidar_control.safety.geometry import (
+        PointSet,
+        RolloutModel,
+        arc_extent,
+        barrier_rows,
+        closest_per_bin,
+        rollout_poses,
+    )
     from kachaka_lidar_control.settings import build_supervisor
     from kachaka_lidar_control.supervisor.core import Supervisor
     from kachaka_lidar_control.supervisor.watchdog import LatenessMonitor, Watchdog
@@ -750,6 +758,17 @@ def all_checks() -> tuple[Check, ...]:
          (rollout_clear, arc_extent, near_points, f.arc_extent, f.travel_bound)),
         ("oracle", "uncertain_gate_oracle", "oracle", oracles.uncertain_gate_oracle,
          (rollout_clear, near_points, arc_extent)),
+        ("oracle", "rollout_gate_complete", "oracle", oracles.rollout_gate_complete,
+         (rollout_clear, arc_extent, near_points, PointSet.lower, f.arc_extent,
+          f.travel_bound)),
+        ("oracle", "near_points_oracle", "oracle", direct.near_points_oracle,
+         (near_points, PointSet, PointSet.lower, PointSet.uncertainty, RolloutModel)),
+        ("oracle", "closest_per_bin_oracle", "oracle", direct.closest_per_bin_oracle,
+         (closest_per_bin,)),
+        ("oracle", "barrier_rows_oracle", "oracle", direct.barrier_rows_oracle,
+         (barrier_rows, f.barrier_coefficients, f.barrier_rhs)),
+        ("oracle", "rollout_poses_oracle", "oracle", direct.rollout_poses_oracle,
+         (rollout_poses, arc_extent, f.travel_bound)),
         ("oracle", "filter_output_oracle", "oracle", oracles.filter_output_oracle,
          (VelocityFilter.apply,)),
         ("supervisor", "supervisor_exhaustive", "enumeration", exhaustive.supervisor_exhaustive,
