@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +43,7 @@ from kachaka_lidar_control.core.values import Footprint
 from kachaka_lidar_control.safety import geometry as sg
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 METHOD = "oracle: shapely distances and brute force, no code shared with the function judged"
 DYADIC = Footprint(x_back=-0.25, x_front=0.375, half_width=0.125)
 """A footprint whose edges and a radius of 0.5 m add and subtract exactly in binary."""
@@ -93,11 +95,11 @@ def _point_sets(rng: np.random.Generator) -> list[tuple[Footprint, float, FloatA
     return cases
 
 
-def _judge_point_set(fp: Footprint, radius: float, pts: FloatArray,
-                     err: FloatArray | None) -> list[str]:
+def _judge_point_set(judged: Callable[..., sg.PointSet], fp: Footprint, radius: float,
+                     pts: FloatArray, err: FloatArray | None) -> list[str]:
     """Everything ``near_points`` must return for one case, from shapely."""
     body = body_polygon(fp)
-    got = sg.near_points(pts, fp, radius, err)
+    got = judged(pts, fp, radius, err)
     finite = np.isfinite(pts).all(axis=1)
     f_pts = pts[finite]
     f_err = np.zeros(f_pts.shape[0]) if err is None else err[finite]
@@ -135,19 +137,20 @@ def _judge_point_set(fp: Footprint, radius: float, pts: FloatArray,
     return bad
 
 
-def near_points_oracle(samples_seed: int = 147) -> PropertyResult:
+def near_points_oracle(judged: Callable[..., sg.PointSet] = sg.near_points,
+                       seed: int = 147) -> PropertyResult:
     """``near_points`` keeps exactly the finite points outside the footprint whose true point
     may be within the radius, with shapely's distances and normals, and counts what it drops."""
     start = time.perf_counter()
-    rng = np.random.default_rng(samples_seed)
+    rng = np.random.default_rng(seed)
     bad: list[str] = []
     cases = _point_sets(rng)
     kept = dropped = 0
     for k, (fp, radius, pts, err) in enumerate(cases):
-        for b in _judge_point_set(fp, radius, pts, err):
+        for b in _judge_point_set(judged, fp, radius, pts, err):
             bad.append(f"case {k} (radius {radius}, {'with' if err is not None else 'no'} "
                        f"uncertainty): {b}")
-        got = sg.near_points(pts, fp, radius, err)
+        got = judged(pts, fp, radius, err)
         kept += got.points.shape[0]
         dropped += got.dropped_inside + got.dropped_invalid
     bare = sg.PointSet(np.zeros((1, 2)), np.ones(1), np.array([[1.0, 0.0]]))
@@ -177,7 +180,8 @@ def _bin_of(x: float, y: float, bins: int) -> int:
     return k
 
 
-def closest_per_bin_oracle(seed: int = 148) -> PropertyResult:
+def closest_per_bin_oracle(judged: Callable[..., IntArray] = sg.closest_per_bin,
+                           seed: int = 148) -> PropertyResult:
     """``closest_per_bin`` returns, for every non-empty bearing bin and no other, one point of
     that bin whose lower bound ``max(h - e, 0)`` is the bin's smallest (brute force per bin)."""
     start = time.perf_counter()
@@ -200,7 +204,7 @@ def closest_per_bin_oracle(seed: int = 148) -> PropertyResult:
         if k % 2:
             err = np.asarray(rng.uniform(0.0, 0.2, size=pts.shape[0]), dtype=np.float64)
         near = sg.near_points(pts, fp, 1.0, err)
-        got = sg.closest_per_bin(near, bins)
+        got = judged(near, bins)
         lower = np.maximum(oracle_distance(body_polygon(fp), near.points[:, 0],
                                            near.points[:, 1]) - near.uncertainty, 0.0)
         members: dict[int, list[int]] = {}
@@ -225,7 +229,8 @@ def closest_per_bin_oracle(seed: int = 148) -> PropertyResult:
                           time.perf_counter() - start)
 
 
-def barrier_rows_oracle(seed: int = 149, dt: float = 1e-7) -> PropertyResult:
+def barrier_rows_oracle(judged: Callable[..., tuple[FloatArray, FloatArray]] = sg.barrier_rows,
+                        seed: int = 149, dt: float = 1e-7) -> PropertyResult:
     """Each row of ``barrier_rows`` belongs to its selected point: ``a . u`` is that point's
     footprint-distance rate under ``u`` (a finite difference of shapely distances, the point
     moved by ``p_dot = (-v + w p_y, -w p_x)``) and the bound is the barrier's
@@ -247,7 +252,7 @@ def barrier_rows_oracle(seed: int = 149, dt: float = 1e-7) -> PropertyResult:
         select = sg.closest_per_bin(near, int(rng.choice([8, 72])))
         if k % 5 == 0:
             select = select[::-1].copy()
-        a, b = sg.barrier_rows(near, select, cfg.gamma, cfg.margin)
+        a, b = judged(near, select, cfg.gamma, cfg.margin)
         p = near.points[select]
         lower = np.maximum(oracle_distance(body, p[:, 0], p[:, 1]) - near.uncertainty[select],
                            0.0)
@@ -284,7 +289,8 @@ def _world(corners: FloatArray, pose: FloatArray) -> FloatArray:
                             pose[1] + s * corners[:, 0] + c * corners[:, 1]))
 
 
-def rollout_poses_oracle(seed: int = 150) -> PropertyResult:
+def rollout_poses_oracle(judged: Callable[..., FloatArray] = sg.rollout_poses,
+                         seed: int = 150) -> PropertyResult:
     """``rollout_poses`` gives poses on the held-and-braked motion (each within the sampling
     bound of the integrated path, heading included), the last where the motion stops, and
     between consecutive poses (and from the start) no footprint corner, hence no footprint point
@@ -309,7 +315,7 @@ def rollout_poses_oracle(seed: int = 150) -> PropertyResult:
     for step in (cfg.check_step, 0.003, 1e-4):
         m = dataclasses.replace(model, step=step)
         for v, w in commands:
-            poses = sg.rollout_poses(v, w, m, reach)
+            poses = judged(v, w, m, reach)
             motion = motions[v, w]
             label = f"({v:.4f}, {w:.4f}) step {step}"
             if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] < 1:

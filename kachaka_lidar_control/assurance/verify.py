@@ -642,7 +642,7 @@ def old_points_stop(steps: int = 12) -> PropertyResult:
 
 def all_checks() -> tuple[Check, ...]:
     """Every property of the safety case, in report order, with its kind and its subjects."""
-    from kachaka_lidar_control.assurance import exhaustive
+    from kachaka_lidar_control.assurance import exhaustive, lower_bound
     from kachaka_lidar_control.assurance import geometry_oracles as oracles
     from kachaka_lidar_control.assurance import point_oracles as direct
     from kachaka_lidar_control.core.geometry import (
@@ -728,6 +728,8 @@ def all_checks() -> tuple[Check, ...]:
         ("filter", "configured_gamma_consistent", "z3-proof", proofs.configured_gamma_consistent,
          (VelocityFilterConfig, Limits, f.gamma_comfort_bound, f.gamma_held_bound,
           f.gamma_turn_bound)),
+        ("filter", "uncertain_lower_bound", "z3-proof", lower_bound.uncertain_lower_bound,
+         (PointSet.lower, near_points, rollout_clear, barrier_rows)),
         ("filter", "fallback_matches_model", "sampled", fallback_matches_model, fallback_parts),
         ("filter", "filter_invariants", "sampled", filter_invariants, (VelocityFilter.apply,)),
         ("age", "point_age_is_the_time_since_acquisition", "z3-proof",

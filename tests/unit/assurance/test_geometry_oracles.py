@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from kachaka_lidar_control.assurance import geometry_oracles as oracles
@@ -96,3 +98,60 @@ def test_filter_oracle_catches_a_filter_that_ignores_points() -> None:
         return Blind(lim, cfg)
 
     assert not oracles.filter_output_oracle(scenes=60, make_filter=make).holds
+
+
+def test_rollout_gate_is_complete() -> None:
+    result = oracles.rollout_gate_complete(cases=20)
+    assert result.holds, result.detail
+
+
+def test_completeness_catches_a_gate_that_refuses_when_nothing_is_near() -> None:
+    def nothing_refuses(v: float, w: float, near: safety_geometry.PointSet, fp: Footprint,
+                        model: safety_geometry.RolloutModel) -> tuple[bool, float]:
+        if near.h.size == 0:
+            return False, float("inf")
+        return safety_geometry.rollout_clear(v, w, near, fp, model)
+
+    result = oracles.rollout_gate_complete(nothing_refuses, cases=4)
+    assert not result.holds
+    assert "refused, yet every point keeps its floor" in result.detail
+
+
+def test_completeness_catches_a_gate_a_tenth_of_a_millimetre_too_strict() -> None:
+    def strict(v: float, w: float, near: safety_geometry.PointSet, fp: Footprint,
+               model: safety_geometry.RolloutModel) -> tuple[bool, float]:
+        stricter = safety_geometry.RolloutModel(model.horizon, model.decel, model.angular_decel,
+                                                model.clearance + 1e-4, model.step)
+        return safety_geometry.rollout_clear(v, w, near, fp, stricter)
+
+    assert not oracles.rollout_gate_complete(strict, cases=4).holds
+
+
+def test_completeness_catches_a_gate_that_counts_the_uncertainty_twice() -> None:
+    def twice(v: float, w: float, near: safety_geometry.PointSet, fp: Footprint,
+              model: safety_geometry.RolloutModel) -> tuple[bool, float]:
+        doubled = dataclasses.replace(near, slack=2.0 * near.uncertainty)
+        return safety_geometry.rollout_clear(v, w, doubled, fp, model)
+
+    assert not oracles.rollout_gate_complete(twice, cases=4).holds
+
+
+def test_completeness_catches_a_gate_that_passes_a_non_finite_command() -> None:
+    def lax(v: float, w: float, near: safety_geometry.PointSet, fp: Footprint,
+            model: safety_geometry.RolloutModel) -> tuple[bool, float]:
+        if not (np.isfinite(v) and np.isfinite(w)):
+            return True, float("inf")
+        return safety_geometry.rollout_clear(v, w, near, fp, model)
+
+    result = oracles.rollout_gate_complete(lax, cases=4)
+    assert not result.holds
+    assert "non-finite command" in result.detail
+
+
+def test_the_integration_steps_on_the_start_of_braking() -> None:
+    # a slow command brakes in less than one integration step: integrated across the kink, the
+    # end of the motion was 2.4e-5 m beyond the true stop (v horizon + v^2 / (2 decel))
+    v, horizon, decel = 0.02, 0.4, 1.5
+    speeds, duration = oracles.held_then_braked(v, 0.0, horizon, decel, 6.0)
+    motion = oracles.integrate(speeds, duration, 5e-4, v, (horizon,))
+    assert abs(motion.poses[-1, 0] - (v * horizon + v * v / (2 * decel))) < 1e-12
