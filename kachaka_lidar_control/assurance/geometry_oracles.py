@@ -460,7 +460,8 @@ def distances_along(body: Polygon, points: FloatArray, poses: FloatArray) -> Flo
 
 
 def certified_minimum(body: Polygon, points: FloatArray, motion: Motion,
-                      near_enough: float = math.inf) -> tuple[FloatArray, FloatArray]:
+                      near_enough: float | FloatArray = math.inf
+                      ) -> tuple[FloatArray, FloatArray]:
     """Bounds ``(lower, upper)`` of each point's exact smallest distance over the motion.
 
     ``upper`` is the smallest sampled distance (the exact minimum is no larger). Between two
@@ -468,8 +469,9 @@ def certified_minimum(body: Polygon, points: FloatArray, motion: Motion,
     most ``t delta`` from the first and ``(1 - t) delta`` from the second, and a distance is
     1-Lipschitz: the distance in between is at least ``(d_i + d_{i+1} - delta) / 2``, so
     ``lower`` is the smallest of those (less the integration error ``TOL``). A point whose
-    distance now, less the whole motion's displacement bound, exceeds ``near_enough`` [m] is
-    bounded by that alone (lower = that, upper = its distance now), without the poses.
+    distance now, less the whole motion's displacement bound, exceeds ``near_enough`` [m] (one
+    for all or one per point) is bounded by that alone (lower = that, upper = its distance now),
+    without the poses.
     """
     now = oracle_distance(body, points[:, 0], points[:, 1])
     path = motion.delta * (motion.poses.shape[0] - 1)
@@ -608,7 +610,8 @@ def _case_margins(body: Polygon, case: GateCase,
                                                 lim.emergency_angular_decel)
             motions[key] = integrate(speeds, duration, step,
                                      abs(case.v) + abs(case.w) * reach(body), (cfg.horizon,))
-        lower, upper = certified_minimum(body, case.points, motions[key], cfg.check_margin + 1e-3)
+        lower, upper = certified_minimum(body, case.points, motions[key],
+                                         cfg.check_margin + 1e-3 + case.err)
         low, high = lower - case.err - need, upper - case.err - need
         if low.size == 0 or low.min() >= COMPLETE_SLACK or high.min() < -COMPLETE_SLACK:
             break
