@@ -191,7 +191,7 @@ def closest_per_bin_oracle(judged: Callable[..., IntArray] = sg.closest_per_bin,
     fp = KACHAKA_FOOTPRINT
     for k in range(40):
         bins = int(rng.choice([4, 7, 72, 360]))
-        n = int(rng.integers(0, 150))
+        n = 0 if k == 1 else int(rng.integers(0, 150))  # case 1: no point at all
         r = rng.uniform(0.13, 1.2, n)
         phi = rng.uniform(-math.pi, math.pi, n)
         if k % 3 == 0:  # bearings a hair either side of bin edges, at +-pi; ties in distance
@@ -243,7 +243,7 @@ def barrier_rows_oracle(judged: Callable[..., tuple[FloatArray, FloatArray]] = s
     bad: list[str] = []
     checked = 0
     for k in range(30):
-        n = int(rng.integers(1, 80))
+        n = 0 if k == 3 else int(rng.integers(1, 80))  # case 3: no point, no row
         r = rng.uniform(0.01, 0.8, n)
         phi = rng.uniform(-math.pi, math.pi, n)
         pts = np.column_stack((0.04 + (0.2 + r) * np.cos(phi), (0.12 + r) * np.sin(phi)))

@@ -119,7 +119,7 @@ def test_json_schema_of_every_property(tmp_path: Path) -> None:
             found: object = importlib.import_module(module)
             for part in qualname.split("."):
                 found = getattr(found, part)
-            assert callable(found), name
+            assert callable(found.fget if isinstance(found, property) else found), name
 
 
 def test_a_subject_that_does_not_resolve_fails_the_record() -> None:
@@ -144,3 +144,10 @@ def test_subject_names_follow_the_objects() -> None:
     assert subject_name(VelocityFilter.apply) == (
         "kachaka_lidar_control.safety.filter:VelocityFilter.apply")
     assert subject_name(verify.record) == "kachaka_lidar_control.assurance.verify:record"
+
+
+def test_a_property_is_named_by_its_getter() -> None:
+    from kachaka_lidar_control.safety.geometry import PointSet
+
+    assert subject_name(PointSet.lower) == "kachaka_lidar_control.safety.geometry:PointSet.lower"
+    assert subject_name(PointSet.lower.fget) == subject_name(PointSet.lower)
