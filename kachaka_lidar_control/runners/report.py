@@ -311,6 +311,8 @@ class PlannerStats:
         passive_per_episode: upper bound on the rate of passive collisions, per episode.
         any_per_episode: upper bound on the rate of any collision, per episode.
         robot_per_episode: upper bound on the rate of the robot's contacts, per episode.
+        never_moved: episodes whose robot never left its start (no task time: it never moved
+            the start distance); their zero collisions say nothing about driving.
     """
 
     planner: str
@@ -330,6 +332,7 @@ class PlannerStats:
     any_per_episode: float
     collisions_robot: int = 0
     robot_per_episode: float = 1.0
+    never_moved: int = 0
 
     @property
     def success_rate(self) -> float:
@@ -374,6 +377,7 @@ def planner_stats(episodes: Iterable[Episode], confidence: float = 0.95) -> list
             any_per_episode=clopper_pearson_upper(collisions, n, confidence),
             collisions_robot=robot,
             robot_per_episode=clopper_pearson_upper(robot, n, confidence),
+            never_moved=sum(e.time_s is None and not e.success for e in es),
         ))
     return rows
 
@@ -467,8 +471,9 @@ def _bound(x: float) -> str:
 
 def _table(stats: Sequence[PlannerStats], confidence: float) -> tuple[list[str], list[list[str]]]:
     level = f"{100 * confidence:g}%"
-    head = ["planner", "episodes", "success", "timeout", "mean time of successes [s]",
-            "median [s]", "mean path of successes [m]", "distance [km]",
+    head = ["planner", "episodes", "success", "timeout", "never moved",
+            "mean time of successes [s]", "median [s]", "mean path of successes [m]",
+            "distance [km]",
             "collisions while moving", "passive collisions",
             f"moving: {level} upper bound / episode", f"moving: {level} upper bound / km",
             f"passive: {level} upper bound / episode", f"any: {level} upper bound / episode",
@@ -476,7 +481,7 @@ def _table(stats: Sequence[PlannerStats], confidence: float) -> tuple[list[str],
             "episode"]
     rows = [[
         s.planner, str(s.episodes), f"{100 * s.success_rate:.1f}%", f"{100 * s.timeout_rate:.1f}%",
-        _num(s.mean_time_s), _num(s.median_time_s), _num(s.mean_path_m, 2),
+        str(s.never_moved), _num(s.mean_time_s), _num(s.median_time_s), _num(s.mean_path_m, 2),
         f"{s.distance_km:.3f}", str(s.collisions_moving), str(s.collisions_passive),
         _bound(s.moving_per_episode), _bound(s.moving_per_km), _bound(s.passive_per_episode),
         _bound(s.any_per_episode), str(s.collisions_robot), _bound(s.robot_per_episode),

@@ -43,11 +43,14 @@ occupancy grid (``grid_cell_m``) whose free cells keep ``robot_inflation_m`` (th
 half-width plus a margin) from every obstacle, 4-connected, and at least ``min_route_m`` along
 the grid away. Otherwise the scene is drawn again from the same generator (the next draws),
 deterministically; ``meta.attempt`` says how many layouts were refused first. Movers are ignored
-by the reachability check (they move away).
+by the reachability check (they move away). The start faces along the route: towards the route's
+cell ``START_HEADING_AHEAD_M`` along it, turned by a uniform draw within
+``START_HEADING_JITTER_DEG`` either way.
 
 Determinism: every random number is one ``Generator.random()`` draw of the scene's own
 ``numpy.random.default_rng(SeedSequence([seed, index]))`` (the most stable numpy stream), all
-geometry is integer millimetres (axis-aligned, no trigonometry), the grid figures use only IEEE
+geometry is integer millimetres (axis-aligned; the one trigonometric call, the start heading's
+``atan2``, is rounded to 4 decimals), the grid figures use only IEEE
 arithmetic and square roots, and the YAML is written by this module with a fixed number format and
 key order. So a seed gives byte-identical files on any machine.
 
@@ -77,7 +80,15 @@ from scipy.sparse.csgraph import dijkstra
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 
-GENERATOR = "home-v2"
+GENERATOR = "home-v3"
+
+# The start faces along the route (towards its cell this far along it), turned by a uniform
+# draw within this many degrees either way: a robot sent on an errand faces roughly where it is
+# going. home-v2 drew the heading uniformly; a start facing a wall within a body length then needs
+# a turn in place whose swept area reaches the rear ring the body hides, which the never-observed
+# rule refuses (docs/safety.md), and the robot never moved (docs/benchmarks.md).
+START_HEADING_AHEAD_M = 0.6
+START_HEADING_JITTER_DEG = 30.0
 """Name and version of the generation procedure: a change of output changes this."""
 
 IntArray = npt.NDArray[np.int64]
@@ -660,10 +671,11 @@ def _components(free: npt.NDArray[np.bool_]) -> IntArray:
     return np.asarray(labels, dtype=np.int64)
 
 
-def _route_length(free: npt.NDArray[np.bool_], cell: float, start: tuple[int, int],
-                  goal: tuple[int, int]) -> float:
-    """Shortest 8-connected route [mm] between two free cells (a diagonal step only when both
-    cells beside it are free); inf when none."""
+def _route(free: npt.NDArray[np.bool_], cell: float, start: tuple[int, int],
+           goal: tuple[int, int]) -> tuple[float, list[tuple[int, int]]]:
+    """Shortest 8-connected route between two free cells (a diagonal step only when both cells
+    beside it are free): its length [mm] (inf when none) and its cells from ``start`` on (``[]``
+    when none)."""
     rows, cols = free.shape
     index = np.arange(rows * cols).reshape(rows, cols)
     heads: list[IntArray] = []
@@ -682,8 +694,16 @@ def _route_length(free: npt.NDArray[np.bool_], cell: float, start: tuple[int, in
         costs.append(np.full(int(ok.sum()), cell * (math.sqrt(2.0) if dr and dc else 1.0)))
     graph = coo_matrix((np.concatenate(costs), (np.concatenate(heads), np.concatenate(tails))),
                        shape=(rows * cols, rows * cols)).tocsr()
-    dist = dijkstra(graph, directed=False, indices=int(index[start]))
-    return float(dist[int(index[goal])])
+    # from the goal, so that the predecessors lead from the start towards it
+    dist, pred = dijkstra(graph, directed=False, indices=int(index[goal]),
+                          return_predecessors=True)
+    length = float(dist[int(index[start])])
+    if not math.isfinite(length):
+        return length, []
+    cells = [int(index[start])]
+    while cells[-1] != int(index[goal]):
+        cells.append(int(pred[cells[-1]]))
+    return length, [(c // cols, c % cols) for c in cells]
 
 
 def _bottleneck(clear: FloatArray, start: tuple[int, int], goal: tuple[int, int],
@@ -720,6 +740,19 @@ def _candidates(grid: _Grid, space: _Space, clearance: float) -> list[tuple[int,
     return [(int(grid.xs[j]), int(grid.ys[i])) for i, j in cells]
 
 
+def _start_yaw(grid: _Grid, plan: _Plan, start: tuple[int, int],
+               cells: Sequence[tuple[int, int]], turn: float) -> float:
+    """The start heading [rad] in the written frame: towards the route's cell
+    ``START_HEADING_AHEAD_M`` along it (or its last), turned by ``turn``, wrapped to
+    ``[-pi, pi)`` and rounded to 4 decimals."""
+    ahead = cells[min(len(cells) - 1,
+                      round(_mm(START_HEADING_AHEAD_M) / int(grid.xs[1] - grid.xs[0])))]
+    sx, sy = plan.out(*start)
+    ax, ay = plan.out(int(grid.xs[ahead[1]]), int(grid.ys[ahead[0]]))
+    heading = math.atan2(ay - sy, ax - sx) + turn
+    return round((heading + math.pi) % (2.0 * math.pi) - math.pi, 4)
+
+
 def _task(d: _Draws, cfg: SceneConfig, plan: _Plan, grid: _Grid) -> _Task | None:
     clear = grid.clearance
     inflation = _mm(cfg.robot_inflation_m)
@@ -738,12 +771,13 @@ def _task(d: _Draws, cfg: SceneConfig, plan: _Plan, grid: _Grid) -> _Task | None
             continue
         s = starts[d.integer(0, len(starts) - 1)]
         g = goals[d.integer(0, len(goals) - 1)]
-        yaw = round(d.unit() * 2.0 * math.pi - math.pi, 4)
+        turn = (d.unit() * 2.0 - 1.0) * math.radians(START_HEADING_JITTER_DEG)
         cs, cg = grid.cell(*s), grid.cell(*g)
         if labels[cs] == 0 or labels[cs] != labels[cg]:
             continue
-        route = _route_length(free, float(grid.xs[1] - grid.xs[0]), cs, cg)
+        route, cells = _route(free, float(grid.xs[1] - grid.xs[0]), cs, cg)
         if route >= _mm(cfg.min_route_m):
+            yaw = _start_yaw(grid, plan, s, cells, turn)
             return _Task(s, yaw, g, route, _bottleneck(clear, cs, cg, inflation))
     return None
 

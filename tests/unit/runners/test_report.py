@@ -154,6 +154,15 @@ def test_a_contact_that_does_not_fit_the_split_is_refused(bad: dict[str, Any]) -
         episode_from_mapping(record)
 
 
+def test_episodes_that_never_left_the_start_are_counted_apart() -> None:
+    # no task time: the robot never moved the start distance (a timeout, or a collision at the
+    # start); a success always has a task time
+    records = [_record("a", 0, 0, "timeout", None, 0.0), _record("a", 1, 0, "timeout", 50.0, 2.0),
+               _record("a", 2, 0, "collision", None, 0.05), _record("a", 3, 0, "success", 9.0, 4.0)]
+    (a,) = planner_stats(parse_episodes([json.dumps(r) for r in records]))
+    assert (a.episodes, a.timeouts, a.never_moved) == (4, 2, 2)
+
+
 def test_success_by_difficulty_shares_bins_across_planners(results: Path) -> None:
     bins = success_by_difficulty(read_episodes([results]), bins=3)
     assert list(bins) == ["b"]  # planner "a" has no difficulty
@@ -169,7 +178,8 @@ def test_report_files(results: Path, tmp_path: Path) -> None:
     assert png.startswith(b"\x89PNG\r\n\x1a\n")
     md = files.markdown.read_text(encoding="utf-8")
     assert f"![success against difficulty]({PLOT_NAME})" in md
-    assert "| a | 4 | 75.0% | 0.0% | 20.0 | 20.0 | 6.00 | 0.020 | 1 | 0 |" in md
+    assert "| planner | episodes | success | timeout | never moved |" in md
+    assert "| a | 4 | 75.0% | 0.0% | 0 | 20.0 | 20.0 | 6.00 | 0.020 | 1 | 0 |" in md
     assert "| 0.700-0.800 | 50.0% of 2 |" in md  # six bins of 0.1 by default
     page = files.html.read_text(encoding="utf-8")
     inlined = re.search(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)

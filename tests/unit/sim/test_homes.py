@@ -11,6 +11,8 @@ import numpy.typing as npt
 import pytest
 import yaml
 from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from kachaka_lidar_control.cli import main
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
@@ -32,11 +34,11 @@ from kachaka_lidar_control.sim.world import World, WorldError, load_world_file, 
 SAMPLE = [(seed, index) for seed in (0, 1, 2024) for index in range(6)]
 
 # SHA-256 of scenes 0..2 of seed 0: the same bytes on every machine. A deliberate change of the
-# generator's output must change GENERATOR (home-v2) and these.
+# generator's output must change GENERATOR (home-v3) and these.
 GOLDEN = {
-    0: "1912d20dcd5ca4670124602fceb87694ae6a30dfd4c7ac1418973bfb4d2a3c59",
-    1: "2d12e1c1fd1cd9961c5f32a5ea5ba1ffe3f0f8bb3278b18893a7e941ae65d6e5",
-    2: "ab00df11d454ba41b64e5f88024f27d1b84b826abe16c8c91801bf479f65003e",
+    0: "d4b0180049d4750d169ca71366677791108bbdee06fcf81420095b5074c0f800",
+    1: "9c5a83432f7007991ae4d5af1077eb4cf03f30d5e2617a12340836a667aded15",
+    2: "3c225e9dc3269a1d6b6c2aec13fe541683fbd87687413eefefcb522f5f3d75e2",
 }
 
 
@@ -147,6 +149,37 @@ def test_start_and_goal_are_free_and_connected(scenes: list[tuple[dict, World]])
         assert math.dist(ends[0], ends[1]) <= data["meta"]["route_m"] + 1e-9
 
 
+def _route_distance(free: npt.NDArray[np.bool_], cell: float, goal: tuple[int, int]
+                    ) -> npt.NDArray[np.float64]:
+    """Distance [m] along 4-connected free cells from every cell to ``goal`` (inf: none)."""
+    rows, cols = free.shape
+    index = np.arange(rows * cols).reshape(rows, cols)
+    right = free[:, :-1] & free[:, 1:]
+    down = free[:-1, :] & free[1:, :]
+    heads = np.concatenate([index[:, :-1][right], index[:-1, :][down]])
+    tails = np.concatenate([index[:, 1:][right], index[1:, :][down]])
+    graph = coo_matrix((np.full(heads.size, cell), (heads, tails)), shape=(rows * cols,) * 2)
+    return dijkstra(graph.tocsr(), directed=False, indices=int(index[goal])).reshape(rows, cols)
+
+
+def test_the_start_faces_along_the_route(scenes: list[tuple[dict, World]]) -> None:
+    # home-v3: the heading is the route's first 0.6 m, turned by at most 30 degrees. Judged on the
+    # test's own rasterisation: 0.3 m ahead along the heading is nearer the goal along free cells.
+    cell = 0.025
+    for data, world in scenes:
+        assert world.goal is not None
+        edt, x0, y0 = _free_grid(world, cell)
+        free = edt > KACHAKA_FOOTPRINT.half_width
+        gx, gy = world.goal
+        dist = _route_distance(free, cell, (int((gy - y0) / cell), int((gx - x0) / cell)))
+        start, yaw = world.start, world.start.yaw
+        ax, ay = start.x + 0.3 * math.cos(yaw), start.y + 0.3 * math.sin(yaw)
+        here = dist[int((start.y - y0) / cell), int((start.x - x0) / cell)]
+        there = dist[int((ay - y0) / cell), int((ax - x0) / cell)]
+        assert math.isfinite(here), data["name"]
+        assert there < here - 0.1, (data["name"], here, there)
+
+
 def test_layouts_without_a_route_are_drawn_again_deterministically() -> None:
     # An inflation that a 0.6 m doorway passes only on the grid cells right at its centre: most
     # layouts are refused, and each accepted one holds a route keeping that clearance.
@@ -223,7 +256,7 @@ def test_scenes_command_writes_the_series(tmp_path: Path, capsys: pytest.Capture
     files = sorted((tmp_path / "s").glob("*.yaml"))
     assert [f.name for f in files] == ["home_5_00000.yaml", "home_5_00001.yaml"]
     assert files[1].read_text(encoding="utf-8") == generate_scene(5, 1).text
-    assert "wrote 2 home-v2 scenes of seed 5" in capsys.readouterr().out
+    assert "wrote 2 home-v3 scenes of seed 5" in capsys.readouterr().out
 
 
 # --- the movers format -----------------------------------------------------------------------
