@@ -16,7 +16,8 @@ root::
     nice -n 10 python benchmarks/mutation.py --out mutation.json
 
 (``--files``, ``--only`` and ``--timeout`` change the kernel, the verify groups and the time a
-mutant may take.) This is a measurement, not a test: nothing imports it.
+mutant may take; ``--geometry`` runs the gate's geometry, ``safety/geometry.py``, against the
+properties that run it.) This is a measurement, not a test: nothing imports it.
 """
 
 from __future__ import annotations
@@ -36,6 +37,14 @@ DEFAULT_FILES = ("kachaka_lidar_control/safety/formulas.py",
                  "kachaka_lidar_control/safety/fallback.py",
                  "kachaka_lidar_control/estimation/compensation.py")
 DEFAULT_ONLY = ("filter", "age")
+# The gate's geometry (safety/geometry.py) and the properties that run it: every other property
+# of verify evaluates none of its code (the z3 proofs run formulas.py; footprint_distance_oracle
+# and arc_sweep_oracle run core/geometry.py), so a mutant that survives these survives all of
+# verify, and each mutant costs less (docs/safety.md, "Mutation of the gate's geometry").
+GEOMETRY_FILES = ("kachaka_lidar_control/safety/geometry.py",)
+GEOMETRY_ONLY = ("filter_invariants", "rollout_gate_oracle", "uncertain_gate_oracle",
+                 "rollout_gate_complete", "near_points_oracle", "closest_per_bin_oracle",
+                 "barrier_rows_oracle", "rollout_poses_oracle", "filter_output_oracle")
 # Bitwise, shift, floor-division and modulo replacements of float arithmetic raise TypeError on
 # the first call (floats and z3 reals support none of them): killed by any test, they say
 # nothing about the checks, so they are filtered out (cr-filter-operators) and not counted.
@@ -134,7 +143,12 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=None, help="write the summary as JSON")
     parser.add_argument("--retest", type=Path, default=None, metavar="SUMMARY",
                         help="only run the survivors of an earlier summary again")
+    parser.add_argument("--geometry", action="store_true",
+                        help="the gate's geometry: --files safety/geometry.py and --only the "
+                             "properties that run it (GEOMETRY_ONLY)")
     args = parser.parse_args()
+    if args.geometry:
+        args.files, args.only = list(GEOMETRY_FILES), list(GEOMETRY_ONLY)
     cosmic = shutil.which("cosmic-ray") or str(Path(sys.executable).parent / "cosmic-ray")
     start = time.perf_counter()
     if args.retest is not None:
@@ -170,7 +184,9 @@ def report(summary: dict[str, Any], out: Path | None) -> int:
         out.write_text(text + "\n", encoding="utf-8")
     print(f"killed {summary['killed']}, survived {summary['survived']}, "
           f"incompetent {summary['incompetent']}: score {summary['score']:.1%} "
-          f"in {summary['seconds']} s (first run)")
+          f"in {summary.get('seconds', '?')} s (first run)"
+          + (f", {summary['killed_on_retest']} more killed on retest in "
+             f"{summary['retest_seconds']} s" if "retest_seconds" in summary else ""))
     for s in summary["survivors"]:
         print(f"  survivor {s['file']}:{s['line']} {s['operator']}")
     return 0
