@@ -534,10 +534,11 @@ def _grazing_cases(fp: Footprint, clearance: float, horizon: float, decel: float
             for x, side in ((0.0, 1.0), (0.1, -1.0)):
                 one(0.05, 0.0, x, side * (hw + h0 + e), e, "slide")
     # Ahead and closer than the clearance: h0 = s + c, the floor is h0; a motion of s = 0.5e-4
-    # (within the tolerance) passes, one of 1.5e-4 comes too close.
+    # (within the tolerance) passes, one of 1.5e-4 comes too close; with c = 2e-5 the floor is
+    # below 2e-4 m, where the tolerance is half the floor, and both come too close.
     for s_target in (0.5e-4, 1.5e-4):
         v = 2.0 * decel * (-horizon + math.sqrt(horizon * horizon + 2.0 * s_target / decel)) / 2.0
-        for c in (0.004, 2e-4):
+        for c in (0.004, 2e-4, 2e-5):
             one(v, 0.0, xf + s_target + c, 0.3 * hw, 0.0, "ahead within clearance", 1e-7)
     cases += _corner_cases(fp, clearance, horizon, angular_decel)
     # Fail closed: a true point that may already touch the body refuses even standing still.
