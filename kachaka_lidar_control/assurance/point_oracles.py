@@ -38,9 +38,11 @@ from kachaka_lidar_control.assurance.geometry_oracles import (
     oracle_distance,
 )
 from kachaka_lidar_control.assurance.properties import PropertyResult
+from kachaka_lidar_control.core.config import specs
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 from kachaka_lidar_control.core.values import Footprint
 from kachaka_lidar_control.safety import geometry as sg
+from kachaka_lidar_control.safety.config import VelocityFilterConfig
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -170,6 +172,12 @@ def near_points_oracle(judged: Callable[..., sg.PointSet] = sg.near_points,
                           time.perf_counter() - start)
 
 
+def _largest_radius() -> float:
+    """The largest admissible ``safety.radius_of_interest`` [m] (its declared maximum)."""
+    spec = next(s for s in specs(VelocityFilterConfig) if s.name == "radius_of_interest")
+    return float(spec.maximum) if spec.maximum is not None else 10.0
+
+
 def _bin_of(x: float, y: float, bins: int) -> int:
     """The bearing bin of one point, by counting bin edges below its bearing."""
     bearing = math.atan2(y, x)
@@ -189,10 +197,13 @@ def closest_per_bin_oracle(judged: Callable[..., IntArray] = sg.closest_per_bin,
     bad: list[str] = []
     rows = 0
     fp = KACHAKA_FOOTPRINT
+    largest = _largest_radius()
     for k in range(40):
         bins = int(rng.choice([4, 7, 72, 360]))
         n = 0 if k == 1 else int(rng.integers(0, 150))  # case 1: no point at all
-        r = rng.uniform(0.13, 1.2, n)
+        # every fourth case at the largest admissible radius of interest, points out to it
+        radius = largest if k % 4 == 2 else 1.0
+        r = rng.uniform(0.13, radius + 0.2, n)
         phi = rng.uniform(-math.pi, math.pi, n)
         if k % 3 == 0:  # bearings a hair either side of bin edges, at +-pi; ties in distance
             edges = -math.pi + np.arange(1, bins) * (2.0 * math.pi / bins)
@@ -203,7 +214,7 @@ def closest_per_bin_oracle(judged: Callable[..., IntArray] = sg.closest_per_bin,
         err: FloatArray | None = None
         if k % 2:
             err = np.asarray(rng.uniform(0.0, 0.2, size=pts.shape[0]), dtype=np.float64)
-        near = sg.near_points(pts, fp, 1.0, err)
+        near = sg.near_points(pts, fp, radius, err)
         got = judged(near, bins)
         lower = np.maximum(oracle_distance(body_polygon(fp), near.points[:, 0],
                                            near.points[:, 1]) - near.uncertainty, 0.0)
@@ -223,8 +234,9 @@ def closest_per_bin_oracle(judged: Callable[..., IntArray] = sg.closest_per_bin,
                 bad.append(f"case {k}: bin {b} row at lower bound {lower[i]:.6g} m, the bin's "
                            f"closest is {best:.6g} m")
     detail = ("; ".join(bad[:4]) if bad else
-              f"40 point sets (4 to 360 bins, bearings on bin edges and at +-pi): {rows} rows, "
-              "one per non-empty bin, each the bin's smallest lower bound")
+              f"40 point sets (4 to 360 bins, bearings on bin edges and at +-pi, radius of "
+              f"interest 1 m and {largest:g} m, its largest admissible value): {rows} rows, one "
+              "per non-empty bin, each the bin's smallest lower bound")
     return PropertyResult("closest_per_bin_oracle", METHOD, not bad, detail,
                           time.perf_counter() - start)
 
