@@ -16,15 +16,19 @@ Stages of one scan (the node's ``_on_scan``):
 - ``convert``: ``scan_from_msg``; ``validate``: ``validate_scan``; ``estimation``:
   ``Estimator.update``; ``memory``: ``ObstacleMemory.update``; ``pose_at``:
   ``MotionTrack.pose_at`` (every call); ``machine``: ``SupervisorMachine.handle`` (with the audit
-  listener, whose records are only queued then); ``planner``: the planner guard's ``plan``;
+  listener; every call, and ``machine_outer`` those made while deciding, not in ``settle``: the
+  node holds its decisions, so a change of state is sent after the publish);
+  ``planner``: the planner guard's ``plan``;
   ``compensate``: the points moved to the command's effect (scan and memory, incl. their
   ``pose_at``); ``unobserved``: the never-observed check (every call); ``filter``:
   ``CommandFilter.apply``; ``publish``: ``twist_from_command`` and ``Publisher.publish``;
 - ``to_publish``: the callback's entry to the end of the publish (what the command waited for);
   ``decide_other``: ``to_publish`` minus the stages inside it (the supervisor's own bookkeeping,
   the wrappers' own cost, about 1 us per wrapped call);
-- ``after_publish``: the end of the publish to the callback's exit (deferred audit records:
-  ``audit``, of which ``log`` is rclpy's ``Logger.info``);
+- ``after_publish``: the end of the publish to the callback's exit: ``settle``
+  (``Supervisor.settle``: the held machine sends and audit records, the scan's marking of
+  observed space if still due, the observers) and the audit records' writing (``audit``, every
+  call, in ``settle`` or not; of which ``log`` is rclpy's ``Logger.info``);
 - ``callback``: the whole callback.
 
 Run (about 1 min per rate)::
@@ -54,12 +58,13 @@ from kachaka_lidar_control.ros.probe import ThreadedProbe
 from kachaka_lidar_control.ros.processes import NodeProcess, child_env
 
 STAGES = ("arrival", "convert", "validate", "estimation", "memory", "pose_at", "machine",
-          "planner", "compensate", "unobserved", "filter", "publish", "to_publish",
-          "decide_other", "after_publish", "audit", "log", "callback")
-INNER = ("convert", "validate", "estimation", "memory", "machine", "planner", "compensate",
+          "machine_outer", "planner", "compensate", "unobserved", "filter", "publish",
+          "to_publish", "decide_other", "after_publish", "settle", "audit", "log", "callback")
+INNER = ("convert", "validate", "estimation", "memory", "machine_outer", "planner", "compensate",
          "unobserved", "filter", "publish")  # disjoint stages inside to_publish
 # pose_at is called inside compensate and unobserved too: only its calls outside them are inner
 OUTER_POSE_AT = "pose_at_outer"
+OUTER = ("pose_at", "machine", "audit")  # also counted as NAME_outer when not nested
 
 
 class Counters:
@@ -89,8 +94,8 @@ class Counters:
                 wall, cpu = time.perf_counter_ns() - w0, time.thread_time_ns() - c0
                 self.depth.pop()
                 self.add(name, wall, cpu)
-                if name == "pose_at" and outer:
-                    self.add(OUTER_POSE_AT, wall, cpu)
+                if name in OUTER and outer:
+                    self.add(f"{name}_outer", wall, cpu)
 
         return timed
 
@@ -153,6 +158,7 @@ def serve(out: Path, ros_args: list[str]) -> int:
     sup.memory.update = counters.wrap("memory", sup.memory.update)  # type: ignore[method-assign]
     sup.motion.pose_at = counters.wrap("pose_at", sup.motion.pose_at)  # type: ignore[method-assign]
     sup.machine.handle = counters.wrap("machine", sup.machine.handle)  # type: ignore[method-assign]
+    sup.settle = counters.wrap("settle", sup.settle)  # type: ignore[method-assign]
     sup._guard.plan = counters.wrap("planner", sup._guard.plan)  # type: ignore[method-assign]
     sup._compensated_points = counters.wrap(  # type: ignore[method-assign]
         "compensate", sup._compensated_points)
@@ -190,7 +196,8 @@ def summarise(records: Sequence[dict[str, list[int]]]) -> list[str]:
                                                                         [0, 0, 0])[1]
         if "to_publish" in r:
             r["decide_other"] = [r["to_publish"][0] - inner, 0, 1]
-            cb_cpu = r["callback"][1] - sum(r.get(s, [0, 0, 0])[1] for s in ("audit",))
+            cb_cpu = r["callback"][1] - sum(r.get(s, [0, 0, 0])[1]
+                                            for s in ("audit_outer", "settle"))
             r["decide_other"][1] = cb_cpu - inner_cpu
     n = len(records)
     for stage in STAGES:

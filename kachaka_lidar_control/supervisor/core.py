@@ -22,6 +22,15 @@ Invariants:
   are made: they cannot change one, and an observer that raises is logged once and ignored.
   After :meth:`Supervisor.hold_observers` they see them at the next :meth:`Supervisor.settle`
   (the node's and the gRPC loop's: once the command is out), in order.
+- The machine runs every change of state, and only those: the target of an event is read from
+  the machine's own declared transitions (:func:`declared_targets`; every one unguarded and
+  without actions, one per state and event), so a self-transition, which changes nothing and is
+  not audited, is not sent. While held, a decision's change of state and its audit records
+  (transition, interventions, planner switches, the clearance-rate stop) are made at the next
+  :meth:`Supervisor.settle`, in the order the decision made them; whatever reads the state or
+  records anything else makes them first, so the trail and the machine end the same and in the
+  same order. The command then waits neither for python-statemachine nor for the records'
+  hashing (docs/performance.md, "Deciding without waiting for the machine").
 
 It is assembled from the settings bundle by ``kachaka_lidar_control.settings.build_supervisor``,
 the one place that chooses its parts (registry, command filter, audit trail, clock).
@@ -30,6 +39,7 @@ the one place that chooses its parts (registry, command filter, audit trail, clo
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 import time
@@ -84,6 +94,33 @@ _LOG = logging.getLogger(__name__)
 WALL_CLOCKS: tuple[Callable[[], float], ...] = (time.perf_counter, time.monotonic)
 _EMPTY_POINTS = np.zeros((0, 2))
 _MAX_DT = 0.5
+
+
+def declared_targets(machine: type[SupervisorMachine]) -> Mapping[tuple[str, str], str] | None:
+    """``(state, event) -> target state`` read from the machine class's declared transitions.
+
+    None, so that every event is sent to the machine, unless each state and event has exactly one
+    transition and none has a guard, a validator or an action: none of its own, and none by
+    python-statemachine's naming convention (``before_<event>``, ``on_transition``, ...) that the
+    class defines. Then the target is all that sending the event does, besides the listeners'
+    callbacks: the supervisor's only listener, the audit listener, acts on changes of state only.
+    """
+    targets: dict[tuple[str, str], str] = {}
+    for state in machine.states_map.values():
+        for t in state.transitions:
+            for group in (t.cond, t.validators, t.before, t.on, t.after):
+                if any(not spec.is_convention or hasattr(machine, str(spec.func))
+                       for spec in group):
+                    return None
+            for event in str(t.event).split():
+                if (t.source.id, event) in targets or t.target is None:
+                    return None
+                targets[(t.source.id, event)] = t.target.id
+    return MappingProxyType(targets)
+
+
+# read once: the class's transitions do not change (and a snapshot of a supervisor shares it)
+_TARGETS = declared_targets(SupervisorMachine)
 
 
 @dataclass(frozen=True)
@@ -170,6 +207,9 @@ class Supervisor:
         self.budget_clock = budget_clock
         self._audit = audit
         self.machine = SupervisorMachine(AuditListener(audit))
+        # held decisions' machine sends and audit records, in order, made at settle()
+        self._later: list[Callable[[], object]] = []
+        self._later_failed = False
         self.watchdog = Watchdog(settings.supervisor.scan_timeout)
         self.lateness = LatenessMonitor()
         self._counters: Counter[str] = Counter()
@@ -211,11 +251,20 @@ class Supervisor:
 
     def record(self, kind: str, now: float, **fields: Any) -> AuditRecord:
         """Append an audit record of ``kind`` at time ``now`` [s] to the trail; return it."""
+        self._catch_up()  # what held decisions left for later comes first
         return self._audit.emit(kind, now, **fields)
+
+    def _record(self, kind: str, now: float, **fields: Any) -> None:
+        """A decision's own record: made now, or while held at :meth:`settle`."""
+        if self._held is not None:
+            self._later.append(functools.partial(self._audit.emit, kind, now, **fields))
+        else:
+            self._audit.emit(kind, now, **fields)
 
     def close_audit(self, now: float) -> AuditRecord:
         """Close the trail: the ``end`` record, whose ``records`` is the count of records before
         it (``kachaka-lidar audit`` checks it to tell a complete trail from a truncated one)."""
+        self._catch_up()
         return self._audit.emit("end", now, records=self._audit.count)
 
     def add_audit_sink(self, sink: AuditSink) -> None:
@@ -254,7 +303,7 @@ class Supervisor:
     def _new_closing(self, settings: SupervisorSettings) -> ClosingMonitor:
         geometry = settings.geometry
         return ClosingMonitor(settings.closing, KACHAKA_FOOTPRINT,
-                              LaserMount(geometry.laser_x, geometry.laser_yaw), self.record)
+                              LaserMount(geometry.laser_x, geometry.laser_yaw), self._record)
 
     def _new_guard(self) -> PlannerGuard:
         return PlannerGuard.from_config(
@@ -274,6 +323,7 @@ class Supervisor:
     @property
     def state(self) -> str:
         """The machine's current state name."""
+        self._catch_up()
         return self.machine.state_name
 
     @property
@@ -362,6 +412,7 @@ class Supervisor:
             scan: the scan, as converted at the edge (any field values).
             now: receipt time [s].
         """
+        self._begin()
         decision = self._on_scan(scan, now)
         return self._observe(decision, scan, now) if self._observers else decision
 
@@ -416,22 +467,64 @@ class Supervisor:
             self.closing.engage(now)
 
     def hold_observers(self) -> None:
-        """Until the next :meth:`settle`, decisions wait for their observers (in order)."""
+        """Until the next :meth:`settle`, decisions wait for their observers (in order), and
+        their changes of state and audit records are made then (see the module docstring)."""
         if self._held is None:
             self._held = []
 
     def settle(self) -> None:
-        """Do what the last decision did not need: the scan's marking of observed space
-        (``ObstacleMemory.settle``; whatever reads it does it first) and, after
-        :meth:`hold_observers`, telling the observers. The node holds the observers while it
-        decides and calls this after publishing, so the command waits for neither."""
+        """Do what the last decision did not need: after :meth:`hold_observers`, sending its
+        change of state to the machine, making its audit records and telling the observers; and
+        the scan's marking of observed space (``ObstacleMemory.settle``; whatever reads it does
+        it first). The node holds the observers while it decides and calls this after
+        publishing, so the command waits for none of them.
+
+        A machine or audit trail that fails here is logged and counted (``supervisor_errors``),
+        and the next decision raises, so that its caller stops the robot (fail closed).
+        """
+        try:
+            self._catch_up()
+        except Exception:
+            self.count("supervisor_errors")
+            self._later_failed = True
+            _LOG.exception("a held transition or audit record failed; the next decision stops")
         self.memory.settle()
         held, self._held = self._held, None
         for decision, scan, now in held or ():
             self._notify(decision, scan, now)
 
+    def _catch_up(self) -> None:
+        """Make what held decisions left for later (machine sends, audit records), in order."""
+        later, self._later = self._later, []
+        for action in later:
+            action()
+
+    def _begin(self) -> None:
+        """Before a decision: catch up; after a failure in :meth:`settle`, raise (its caller
+        stops the robot)."""
+        self._catch_up()
+        if self._later_failed:
+            self._later_failed = False
+            raise RuntimeError("the state machine or the audit trail failed after the last "
+                               "decision")
+
+    def _transition(self, event: Event, context: dict[str, Any]) -> str:
+        """The machine's state after ``event``: sent now, not at all (a self-transition), or
+        at the next :meth:`settle` while decisions are held (see the module docstring)."""
+        current = self.machine.state_name
+        target = None if _TARGETS is None else _TARGETS.get((current, event.value))
+        if target is None:  # not declared as expected: the machine decides (and may raise)
+            return self.machine.handle(event, context=context)
+        if target == current:
+            return current
+        if self._held is not None:
+            self._later.append(functools.partial(self.machine.handle, event, context=context))
+            return target
+        return self.machine.handle(event, context=context)
+
     def on_tick(self, now: float) -> Decision:
         """Control-period tick: evaluate the watchdog and re-issue the current decision."""
+        self._begin()
         decision = self._decide(now, replan=False)
         return self._observe(decision, None, now) if self._observers else decision
 
@@ -460,7 +553,7 @@ class Supervisor:
             "scan_age": age,
             "planner": self._planner_used,
         }
-        state = self.machine.handle(event, context=context)
+        state = self._transition(event, context)
         nominal = self._nominal(state, perception, now, replan=replan)
         dt = 0.0 if self._last_time is None else min(max(now - self._last_time, 0.0), _MAX_DT)
         points_age: float | None = None
@@ -582,7 +675,7 @@ class Supervisor:
         if out.fallback_cause is not None:
             self.count("planner_fallbacks")
         if out.switched and out.switch_kind is not None:
-            self.record(out.switch_kind, now, previous=self._planner_used,
+            self._record(out.switch_kind, now, previous=self._planner_used,
                         planner=out.planner_used, cause=out.switch_cause)
         self._planner_used = out.planner_used
         return out.command
@@ -616,7 +709,7 @@ class Supervisor:
         if key != self._intervention_key:
             if key is not None:
                 kind = "filter_fallback" if result.source == "fallback" else "filter_intervention"
-                self.record(kind, now, source=result.source, reason=result.reason,
+                self._record(kind, now, source=result.source, reason=result.reason,
                             nominal_linear=nominal.linear, nominal_angular=nominal.angular,
                             linear=result.command.linear, angular=result.command.angular)
             self._intervention_key = key

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -53,11 +54,13 @@ def _rooms(rng: np.random.Generator, count: int) -> list[Scan]:
     return [random_scan(rng, RAYS, near if k % 3 == 0 else SceneSpec()) for k in range(count)]
 
 
-def trace(kalman: bool, settle: bool = False) -> dict[str, Any]:
+def trace(kalman: bool, settle: bool = False, hold: bool = False) -> dict[str, Any]:
     """Run the recorded sequence; return every decision and audit record.
 
     ``settle``: call ``Supervisor.settle`` after every decision, as the node does after its
-    publish (the deferred bookkeeping must not change a later decision either)."""
+    publish (the deferred bookkeeping must not change a later decision either). ``hold``: also
+    ``Supervisor.hold_observers`` before every decision, as the node does (a change of state then
+    reaches the machine and the trail at ``settle``)."""
     # the clearance-rate stop off: the rooms are swapped every HOLD scans, which it rightly reads
     # as things closing on the robot, and the golden file predates it (its own tests:
     # test_closing_stop.py)
@@ -71,12 +74,21 @@ def trace(kalman: bool, settle: bool = False) -> dict[str, Any]:
     decisions: list[dict[str, Any]] = []
     pose, last = Pose2D(), Command(0.0, 0.0)
     t = 100.0
+
+    def decide(make: Callable[..., Decision], *args: Any) -> Decision:
+        if hold:
+            sup.hold_observers()
+        d = make(*args)
+        if settle:
+            sup.settle()
+        return d
+
     for k in range(240):
         if k == 120:
             t += 1.2  # silence: the watchdog goes stale, ticks stop the robot
             for j in range(7):
                 tick = t - 1.05 + 0.15 * j
-                decisions.append(_entry("tick", tick, sup.on_tick(tick)))
+                decisions.append(_entry("tick", tick, decide(sup.on_tick, tick)))
         if k == 200:
             t -= 3.0  # a clock jump backwards: track and memory forget
         t += 1.0 / RATE
@@ -87,21 +99,19 @@ def trace(kalman: bool, settle: bool = False) -> dict[str, Any]:
         if k == 77:
             room = dataclasses.replace(room, ranges=np.zeros(RAYS))  # every reading invalid
         scan = dataclasses.replace(room, stamp=t - 0.012)
-        d = sup.on_scan(scan, t)
-        if settle:
-            sup.settle()
+        d = decide(sup.on_scan, scan, t)
         decisions.append(_entry("scan", t, d))
         last = d.command
         if k % 4 == 3:  # the 10 Hz republish between scans
             tick = t + 0.5 / RATE
-            decisions.append(_entry("tick", tick, sup.on_tick(tick)))
+            decisions.append(_entry("tick", tick, decide(sup.on_tick, tick)))
     return {"decisions": decisions, "audit": [r.to_json() for r in records],
             "counters": dict(sorted(sup.counters.items()))}
 
 
-def traces(settle: bool = False) -> dict[str, Any]:
+def traces(settle: bool = False, hold: bool = False) -> dict[str, Any]:
     """Both variants: estimation with and without the Kalman filter."""
-    return {"kalman": trace(True, settle), "no_kalman": trace(False, settle)}
+    return {"kalman": trace(True, settle, hold), "no_kalman": trace(False, settle, hold)}
 
 
 def write() -> None:
@@ -128,10 +138,12 @@ def _first_difference(got: list[Any], want: list[Any]) -> str:
     return f"lengths differ: got {len(got)}, want {len(want)}"
 
 
-@pytest.mark.parametrize("settle", [False, True], ids=["settled-when-read", "settled-after-each"])
-def test_the_recorded_sequence_gives_the_same_decisions_and_records(settle: bool) -> None:
+@pytest.mark.parametrize(("settle", "hold"), [(False, False), (True, False), (True, True)],
+                         ids=["settled-when-read", "settled-after-each", "held-as-the-node"])
+def test_the_recorded_sequence_gives_the_same_decisions_and_records(settle: bool,
+                                                                    hold: bool) -> None:
     golden = json.loads(GOLDEN.read_text())
-    got = json.loads(json.dumps(traces(settle)))
+    got = json.loads(json.dumps(traces(settle, hold)))
     for variant in ("kalman", "no_kalman"):
         g, w = got[variant], golden[variant]
         assert g["decisions"] == w["decisions"], _first_difference(g["decisions"],
