@@ -693,10 +693,50 @@ class ObstacleMemory:
 
     def unobserved(self, body_points: FloatArray, at: Pose2D) -> bool:
         """Whether any of ``body_points`` (``base_link`` frame of ``at``) lies in a cell no ray
-        has covered since start-up."""
+        has covered since start-up.
+
+        When the last scan is not marked yet and every point is known free already, the answer
+        is known without marking it (:meth:`_free_whatever_marks`), so a turn's check does not
+        wait for the marking; otherwise the scan is marked first (:meth:`settle`).
+        """
         if body_points.size == 0:
             return False
-        return not bool(np.all(self.seen_grid.seen(compose(at, body_points))))
+        xy = compose(at, body_points)
+        if self._unsettled is not None and self._free_whatever_marks(xy):
+            return False
+        return not bool(np.all(self.seen_grid.seen(xy)))
+
+    def _free_whatever_marks(self, xy: FloatArray) -> bool:
+        """Whether the cells of ``xy`` (odometry frame [m]) are all known free now and stay so
+        once the unmarked scan is marked.
+
+        Marking a scan only adds seen cells (rays) and frees occupied ones (seen through), except
+        in three cases, where this says False and the caller marks first: the window moves (it
+        forgets what leaves it), the marking fails (it forgets everything: only with a pose or a
+        reach that is not finite, since the window is sized for its rays), and the scan's own
+        points occupy a cell (checked here for the cells of ``xy``).
+        """
+        if self._unsettled is None:
+            return False
+        _, reach, points, pose = self._unsettled
+        grid = self._grid
+        half = 0.25 * grid.size
+        cx, cy = grid.origin[0] + 2.0 * half, grid.origin[1] + 2.0 * half
+        if not (abs(pose.x - cx) <= half and abs(pose.y - cy) <= half  # NaN: False
+                and math.isfinite(pose.yaw) and bool(np.all(np.isfinite(reach)))):
+            return False
+        bx, by, inside = grid._index(xy)
+        if not (bool(np.all(inside))
+                and bool(np.all(grid.grid[bx, by] & ~grid.occupied[bx, by]))):  # seen()
+            return False
+        if points.size == 0:
+            return True
+        pts = points[np.all(np.isfinite(points), axis=1)]
+        near = np.hypot(pts[:, 0] - self.mount.x, pts[:, 1]) <= self.config.seen_range
+        ox, oy, inside = grid._index(compose(pose, pts[near]))
+        occupied = np.zeros_like(grid.occupied)
+        occupied[ox[inside], oy[inside]] = True
+        return not bool(np.any(occupied[bx, by]))
 
 
 def ray_reach(ranges: FloatArray, range_min: float, range_max: float) -> FloatArray:

@@ -179,3 +179,52 @@ def test_a_marking_that_fails_forgets_observed_space(caplog: pytest.LogCaptureFi
 
 def _raise(*args: object) -> None:
     raise IndexError("outside")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_turn_check_without_marking_answers_as_after_marking(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    lazy, marked = _memory(), _memory()
+    hist = lazy._free_whatever_marks
+    fast: list[bool] = []
+
+    def counted(xy: np.ndarray) -> bool:
+        fast.append(hist(xy))
+        return fast[-1]
+
+    lazy._free_whatever_marks = counted  # type: ignore[method-assign]
+    answers = []
+    for k in range(60):
+        scan, points = _room(rng)
+        at = TrackPose(Pose2D(0.03 * k, -0.02 * k, 0.07 * k), 0.0, 0)
+        lazy.update(scan, points, at, 1.0 + 0.025 * k)
+        marked.update(scan, points, at, 1.0 + 0.025 * k)
+        marked.settle()
+        body = rng.uniform(-0.8, 0.8, (int(rng.integers(1, 200)), 2))
+        pose = Pose2D(at.pose.x + rng.normal(0.0, 0.05), at.pose.y + rng.normal(0.0, 0.05),
+                      at.pose.yaw + rng.normal(0.0, 0.2))
+        want = marked.unobserved(body, pose)
+        assert lazy.unobserved(body, pose) == want, k
+        answers.append(want)
+        if k % 3 == 0:  # the node settles after each publish; sometimes not before the check
+            lazy.settle()
+    assert np.array_equal(lazy.seen_grid.grid, marked.seen_grid.grid)
+    assert np.array_equal(lazy.seen_grid.occupied, marked.seen_grid.occupied)
+    assert any(fast)  # both ways taken
+    assert not all(fast)
+    assert any(answers)
+    assert not all(answers)
+
+
+def test_a_point_of_the_unmarked_scan_in_a_free_cell_makes_the_check_mark_first() -> None:
+    mem = _memory()
+    ahead = Scan.from_fields(np.full(400, 3.0), -math.pi, 2 * math.pi / 400, 0.05, 10.0, 1.0)
+    scan = validate_scan(ahead)
+    assert isinstance(scan, ValidScan)
+    mem.update(scan, np.zeros((0, 2)), TrackPose(Pose2D(), 0.0, 0), 1.0)
+    body = np.array([[0.5, 0.0]])
+    assert not mem.unobserved(body, Pose2D())
+    # a point now seen in that cell: it is occupied, not known free, once this scan is marked
+    mem.update(scan, body.copy(), TrackPose(Pose2D(), 0.0, 0), 1.1)
+    assert not mem._free_whatever_marks(body)
+    assert mem.unobserved(body, Pose2D())
