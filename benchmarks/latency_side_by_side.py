@@ -25,7 +25,9 @@ Both node runs use ``estimation.kalman: false`` (``benchmarks/README.md``: the K
 hold a scene alternating on every scan); the planner is ``reactive``. Every configuration is
 repeated ``--repeats`` times, the setups interleaved within each repeat so that a change of the
 machine's load hits them alike; the summary gives the range over the repeats and the node's
-overhead over its own transport's floor (node p50 - floor p50, same repeat).
+overhead over its own transport's floor (node p50 - floor p50, same repeat): for ``run --grpc``
+the gRPC echo, for the DDS node the echo spun by the node's own executor (``DDS echo,
+EventsExecutor``; like with like: the default executor's echo is slower).
 
 Every process started gets LOCALHOST discovery and a ROS domain of its own (``isolate``,
 ``child_env``); the gRPC server binds 127.0.0.1 on a free port.
@@ -78,7 +80,8 @@ DDS_FLOOR = "DDS echo (floor)"
 DDS_EVENTS_FLOOR = "DDS echo, EventsExecutor"
 DDS_TIMER = "DDS 10 Hz timer"
 ORDER = (GRPC_NODE, GRPC_FLOOR, DDS_NODE, DDS_FLOOR, DDS_EVENTS_FLOOR, DDS_TIMER)
-FLOOR_OF = {GRPC_NODE: GRPC_FLOOR, DDS_NODE: DDS_FLOOR}
+# the node is spun by the EventsExecutor (ros/runner.py): its own floor is the echo spun by it
+FLOOR_OF = {GRPC_NODE: GRPC_FLOOR, DDS_NODE: DDS_EVENTS_FLOOR}
 PARAMS = "/**:\n  ros__parameters:\n    planner: reactive\n    estimation.kalman: false\n"
 
 
