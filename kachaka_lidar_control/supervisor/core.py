@@ -676,7 +676,7 @@ class Supervisor:
             self.count("planner_fallbacks")
         if out.switched and out.switch_kind is not None:
             self._record(out.switch_kind, now, previous=self._planner_used,
-                        planner=out.planner_used, cause=out.switch_cause)
+                         planner=out.planner_used, cause=out.switch_cause)
         self._planner_used = out.planner_used
         return out.command
 
@@ -710,8 +710,8 @@ class Supervisor:
             if key is not None:
                 kind = "filter_fallback" if result.source == "fallback" else "filter_intervention"
                 self._record(kind, now, source=result.source, reason=result.reason,
-                            nominal_linear=nominal.linear, nominal_angular=nominal.angular,
-                            linear=result.command.linear, angular=result.command.angular)
+                             nominal_linear=nominal.linear, nominal_angular=nominal.angular,
+                             linear=result.command.linear, angular=result.command.angular)
             self._intervention_key = key
         return result
 

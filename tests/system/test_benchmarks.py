@@ -111,13 +111,19 @@ def test_profile_stages_times_every_stage_of_the_running_node(tmp_path: Path) ->
     assert len(run["records"]) == 40
     assert len(run["latency_ms"]) >= 36
     for record in run["records"]:
-        for stage in ("arrival", "convert", "validate", "estimation", "memory", "machine",
-                      "filter", "publish", "to_publish", "after_publish", "callback"):
+        for stage in ("arrival", "convert", "validate", "estimation", "memory", "filter",
+                      "publish", "to_publish", "after_publish", "settle", "callback"):
             assert stage in record, (stage, record)
         wall = {k: v[0] for k, v in record.items()}
         assert 0 < wall["to_publish"] <= wall["callback"]
-        assert wall["filter"] + wall["machine"] + wall["memory"] < wall["to_publish"]
+        assert wall["filter"] + wall["memory"] < wall["to_publish"]
         assert record["publish"][2] == 2  # the Twist's construction and the publish
+        # the node holds its decisions: a change of state reaches the machine after the publish
+        assert "machine_outer" not in record, record
+        if "machine" in record:
+            assert wall["machine"] <= wall["settle"] <= wall["after_publish"]
+    # the scenes alternate on every scan: every scan but perhaps the first is a change of state
+    assert sum("machine" in r for r in run["records"]) >= len(run["records"]) - 1
 
 
 @pytest.mark.dds
