@@ -23,30 +23,38 @@ seconds (the gRPC channel reconnects with at most that back-off); the first call
 again is logged (INFO) and the loop carries on. A robot that refuses a command (``Result.success``
 false) is logged with its error code whenever the code changes.
 
-Shutdown (:meth:`ClientLoop.run` returning, e.g. on SIGINT or SIGTERM in :func:`drive`): both
-threads stop first, so no decision can follow; then the vendor client's ``set_robot_stop`` sends a
-zero velocity and releases manual control.
+Shutdown (:meth:`ClientLoop.run` returning, e.g. on SIGINT or SIGTERM in :func:`drive`): no
+decision starts any more and the polls are cancelled; the decision in flight, if any, and the
+threads get ``shutdown_wait`` seconds in all to end (every call has its deadline, so they do unless
+something hangs; one still running then is abandoned with a WARNING that names it, and being a
+daemon thread it cannot keep the process alive; an abandoned decision that returns later is
+dropped, not sent, unless it was already in its send call); then the vendor client's
+``set_robot_stop`` sends a zero velocity and releases manual control, each call within its
+deadline. So a shutdown always ends, within about ``shutdown_wait`` plus four call deadlines.
+:func:`drive` waits for the signals with :class:`~kachaka_lidar_control.grpc.signals.StopSignals`,
+which sees a signal on whichever thread the kernel delivers it (a Python handler setting an event
+did not: :mod:`.signals`).
 
 :func:`drive` is what ``kachaka-lidar run --grpc`` runs: the supervisor built by the composition
 root (``settings.build_supervisor``) from the node's settings, its audit trail logged and filed as
 the node's, the loop until a signal.
 
 Invariants: nothing here imports ROS; time is injected (``clock``, epoch seconds like the node's
-ROS clock); :class:`ClientLoop` uses the supervisor it is given only under the loop's lock.
+ROS clock; the shutdown's bounded waits are real time); :class:`ClientLoop` uses the supervisor it
+is given only under the loop's lock (but for :meth:`Supervisor.close` after a shutdown that had to
+abandon a decision); no decision starts after the shutdown began.
 """
 
 from __future__ import annotations
 
 import functools
 import logging
-import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
-from typing import Any
+from typing import Any, Protocol
 
 import grpc
 import kachaka_api
@@ -56,6 +64,7 @@ from kachaka_api.generated.kachaka_api_pb2_grpc import KachakaApiStub
 from kachaka_lidar_control.core.config import Validated, param
 from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Pose2D, Scan
 from kachaka_lidar_control.grpc.messages import pose_from_odometry, scan_from_message
+from kachaka_lidar_control.grpc.signals import StopSignals
 from kachaka_lidar_control.io.audit_file import JsonlAuditSink
 from kachaka_lidar_control.live import start_live_view
 from kachaka_lidar_control.planners import PlannerRegistry
@@ -78,6 +87,10 @@ class ClientLoopConfig(Validated):
     reconnect_delay: float = param(
         1.0, "pause [s] between attempts while the robot is unreachable; also the channel's "
         "longest reconnection back-off", unit="s", minimum=0.05, maximum=60.0)
+    shutdown_wait: float = param(
+        3.0, "longest wait [s] at shutdown for the decision in flight and the loop's threads to "
+        "end (one still running then is abandoned, with a WARNING) before the final stop is sent",
+        unit="s", minimum=0.0, maximum=60.0)
 
 
 @dataclass(frozen=True)
@@ -142,6 +155,8 @@ class LoopStats:
         supervisor_errors: inputs on which the supervisor raised (a stop was sent instead).
         last_sent: the last command the robot accepted.
         stop_sent: whether the final zero velocity and manual-control release went through.
+        refusal_codes: how many refusals each robot error code caused.
+        abandoned: what the shutdown could not wait for (a decision in flight, thread names).
     """
 
     scans: int = 0
@@ -155,6 +170,15 @@ class LoopStats:
     last_sent: Command | None = None
     stop_sent: bool = False
     refusal_codes: dict[int, int] = field(default_factory=dict)
+    abandoned: list[str] = field(default_factory=list)
+
+
+class Stopper(Protocol):
+    """What :meth:`ClientLoop.run` waits on: a :class:`threading.Event` or
+    :class:`~kachaka_lidar_control.grpc.signals.StopSignals`."""
+
+    def wait(self) -> object:
+        """Block until it is time to stop."""
 
 
 class ClientLoop:
@@ -185,6 +209,7 @@ class ClientLoop:
         self._lock = threading.Lock()          # decide-and-send, one at a time
         self._state_lock = threading.Lock()    # the connection state and its log lines
         self._stop = threading.Event()
+        self._gave_up = threading.Event()     # the shutdown stopped waiting for a decision
         self._connected = True
         self._last_refusal: int | None = None
         self._poll: grpc.Future | None = None
@@ -236,6 +261,9 @@ class ClientLoop:
                     self.stats.supervisor_errors += 1
                     _LOG.exception("supervisor failed on this input; sending a stop")
                     command = STOP_COMMAND
+                if self._gave_up.is_set():  # the final stop is sent or on its way: never after it
+                    _LOG.warning("a decision the shutdown abandoned returned; not sent")
+                    return
                 self._send(command)
             finally:
                 if self.records is not None:
@@ -332,8 +360,8 @@ class ClientLoop:
 
     # -- running ---------------------------------------------------------------------------------
 
-    def run(self, stop: threading.Event) -> int:
-        """Drive the robot until ``stop`` is set, then stop it and release manual control.
+    def run(self, stop: Stopper) -> int:
+        """Drive the robot until ``stop.wait()`` returns, then stop it and release manual control.
 
         Returns:
             0 when the final stop reached the robot, 1 when it could not be sent (the robot then
@@ -348,24 +376,44 @@ class ClientLoop:
                 _LOG.warning("the robot refused manual control: error_code %d", result.error_code)
         except grpc.RpcError as exc:
             self._lost("SetManualControlEnabled", exc)
-        threads = [threading.Thread(target=self._scan_loop, name="kachaka-grpc-scans"),
-                   threading.Thread(target=self._tick_loop, name="kachaka-grpc-ticks")]
+        # daemons: a thread the shutdown has to abandon cannot keep the process alive
+        threads = [threading.Thread(target=self._scan_loop, name="kachaka-grpc-scans",
+                                    daemon=True),
+                   threading.Thread(target=self._tick_loop, name="kachaka-grpc-ticks",
+                                    daemon=True)]
         if self.on_pose is not None:
             threads.append(threading.Thread(target=self._odometry_loop,
-                                            name="kachaka-grpc-odometry"))
+                                            name="kachaka-grpc-odometry", daemon=True))
         for thread in threads:
             thread.start()
-        stop.wait()
-        return self._shutdown(threads)
+        try:
+            stop.wait()
+        finally:
+            status = self._shutdown(threads)
+        return status
 
     def _shutdown(self, threads: list[threading.Thread]) -> int:
-        with self._lock:
-            self._stop.set()
+        wait = self.config.shutdown_wait
+        deadline = time.monotonic() + wait
+        self._stop.set()  # checked under the lock: no decision starts from here on
         for poll in (self._poll, self._odometry_poll):
             if poll is not None:
                 poll.cancel()
+        if self._lock.acquire(timeout=wait):  # the decision in flight, if any, has been sent
+            self._lock.release()
+        else:
+            self._gave_up.set()
+            self.stats.abandoned.append("decision in flight")
         for thread in threads:
-            thread.join()
+            thread.join(max(deadline - time.monotonic(), 0.0))
+            if thread.is_alive():
+                self.stats.abandoned.append(thread.name)
+        if self.stats.abandoned:
+            _LOG.warning(
+                "shutdown: abandoned after %.3g s: %s (each call has a deadline, so something "
+                "hangs; no decision starts any more, and one in flight is dropped unless it is "
+                "already being sent)",
+                wait, ", ".join(self.stats.abandoned))
         _LOG.info("stopping: sending a zero velocity and releasing manual control")
         try:
             self.client.set_robot_stop()
@@ -430,7 +478,8 @@ def drive(target: str, settings: Settings, *, audit_path: str | Path = "",
         audit_path: the audit file; empty for the one in ``settings.node.audit_log``, if any.
         registry: where planners are found (default: the built-ins and the plugins found).
         config: the loop's deadlines and retries.
-        stop: set to stop; default: a flag that SIGINT and SIGTERM set (main thread only).
+        stop: set to stop; default: SIGINT or SIGTERM, caught from the call on (main thread
+            only; :class:`~kachaka_lidar_control.grpc.signals.StopSignals`).
         live_port: serve the Foxglove live view on this loopback port (docs/live.md), fed by the
             supervisor and the robot's odometry; a view that cannot start is one ERROR line.
 
@@ -444,11 +493,17 @@ def drive(target: str, settings: Settings, *, audit_path: str | Path = "",
     """
     path = str(audit_path) or settings.node.audit_log
     sink = JsonlAuditSink(path) if path else None
+    signals: StopSignals | None = None
     try:
         records = HeldRecords([_log_record] + ([sink] if sink is not None else []))
         supervisor = build_supervisor(settings, registry=registry, audit=AuditTrail([records]))
         view = start_live_view(live_port, supervisor=supervisor) if live_port else None
+        stopper: Stopper
         try:
+            if stop is None:
+                stopper = signals = StopSignals()
+            else:
+                stopper = stop
             loop = ClientLoop(target, supervisor, config,
                               on_pose=view.on_pose if view is not None else None,
                               records=records)
@@ -457,10 +512,8 @@ def drive(target: str, settings: Settings, *, audit_path: str | Path = "",
             if view is not None:
                 view.stop()
             raise
-        if stop is None:
-            stop = _signal_flag()
         try:
-            status = loop.run(stop)
+            status = loop.run(stopper)
         finally:
             if view is not None:
                 view.stop()
@@ -469,22 +522,10 @@ def drive(target: str, settings: Settings, *, audit_path: str | Path = "",
     finally:
         if sink is not None:
             sink.close()
+        if signals is not None:  # a signal during the shutdown was ignored; from here, the default
+            signals.close()
     return status
 
 
 def _log_record(record: AuditRecord) -> None:
     _LOG.info("%s", record.log_line())
-
-
-def _signal_flag() -> threading.Event:
-    """A flag that SIGINT and SIGTERM set (each logged), instead of raising in the main thread."""
-    stop = threading.Event()
-
-    def _on_signal(signum: int, frame: FrameType | None) -> None:
-        del frame
-        _LOG.info("%s received", signal.Signals(signum).name)
-        stop.set()
-
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
-    return stop

@@ -4,6 +4,8 @@ and survives a lost connection (the robot stops by its hold, the loop logs it an
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
 import json
 import logging
 import os
@@ -13,13 +15,13 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
-from kachaka_lidar_control.core.values import STOP_COMMAND
-from kachaka_lidar_control.grpc.client_loop import ClientLoop
+from kachaka_lidar_control.core.values import STOP_COMMAND, Command
+from kachaka_lidar_control.grpc.client_loop import ClientLoop, ClientLoopConfig
 from kachaka_lidar_control.grpc.twin import Twin, TwinConfig
 from kachaka_lidar_control.io.audit_file import verify_file
 from kachaka_lidar_control.settings import Settings, build_supervisor
@@ -74,6 +76,49 @@ def test_the_loop_drives_the_twin_and_stops_cleanly(twin: Twin) -> None:
     assert wait_until(lambda: twin.robot.sim.velocity.linear == 0.0, 1.0)
 
 
+def test_a_shutdown_abandons_a_hung_decision_and_still_stops_the_robot(
+    twin: Twin, caplog: pytest.LogCaptureFixture,
+) -> None:
+    """A decision that never returns (an injected hang, so no timing decides it) cannot hold
+    the shutdown: it is abandoned after ``shutdown_wait``, logged, the final stop and the
+    manual-control release still go out, and the decision, returning later, is never sent."""
+    caplog.set_level(logging.INFO, logger="kachaka_lidar_control.grpc.client_loop")
+    loop = ClientLoop(twin.target, build_supervisor(Settings()),
+                      ClientLoopConfig(shutdown_wait=0.2))
+    hung, release = threading.Event(), threading.Event()
+    decide = loop._on_tick
+
+    def hanging_tick(now: float) -> Command:
+        decide(now)
+        hung.set()
+        release.wait()
+        return Command(0.2, 0.0)  # what a late send would give the robot, were it sent
+
+    loop._on_tick = hanging_tick  # type: ignore[method-assign]
+    running = _Running(loop)
+    try:
+        assert hung.wait(30.0)
+        ticks = next(t for t in threading.enumerate() if t.name == "kachaka-grpc-ticks")
+    finally:
+        status = running.finish()
+    try:
+        assert not running.thread.is_alive()       # before the fix: waits for the decision forever
+        assert status == 0
+        assert "decision in flight" in loop.stats.abandoned
+        assert "kachaka-grpc-ticks" in loop.stats.abandoned
+        assert "shutdown: abandoned" in caplog.text
+        assert loop.stats.stop_sent
+        assert twin.robot.last_command == STOP_COMMAND
+        assert not twin.robot.manual_control_enabled
+    finally:
+        release.set()
+    ticks.join(30.0)
+    assert not ticks.is_alive()
+    assert "a decision the shutdown abandoned returned; not sent" in caplog.text
+    assert twin.robot.last_command == STOP_COMMAND
+    assert not twin.robot.manual_control_enabled
+
+
 # `kachaka-lidar run` as a process on a machine without ROS: every ROS import fails in it.
 RUN_WITHOUT_ROS = """
 import importlib.abc, runpy, sys
@@ -100,10 +145,15 @@ def _start_run(args: list[str]) -> subprocess.Popen[str]:
     )
 
 
-def _stop_run(proc: subprocess.Popen[str], signum: int) -> str:
+def _stop_run(proc: subprocess.Popen[str], signum: int,
+              send: Callable[[subprocess.Popen[str], int], None] | None = None) -> str:
     try:
-        proc.send_signal(signum)
-        # generous: a loaded 2-core machine once took over 20 s to see this process exit
+        if send is None:
+            proc.send_signal(signum)
+        else:
+            send(proc, signum)
+        # generous: the shutdown itself takes milliseconds (docs/grpc.md "Stopping"); only a hang,
+        # or a machine loaded beyond anything seen, reaches this
         output, _ = proc.communicate(timeout=60.0)
     finally:
         if proc.poll() is None:
@@ -112,11 +162,37 @@ def _stop_run(proc: subprocess.Popen[str], signum: int) -> str:
     return output
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_sends_a_zero_velocity_and_releases_manual_control(
-    twin: Twin, tmp_path: Path, signum: signal.Signals,
-) -> None:
+def _tgkill() -> Callable[[int, int, int], int] | None:
+    """glibc's ``tgkill(pid, tid, sig)``: a signal to one thread of another process."""
+    name = ctypes.util.find_library("c")
+    function = getattr(ctypes.CDLL(name, use_errno=True), "tgkill", None) if name else None
+    if function is None:
+        return None
+    function.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int]
+    return function
+
+
+def _blocked(pid: int, tid: int, signum: int) -> bool:
+    """Whether thread ``tid`` of ``pid`` blocks ``signum`` (its ``SigBlk`` in /proc)."""
+    for line in Path(f"/proc/{pid}/task/{tid}/status").read_text().splitlines():
+        if line.startswith("SigBlk:"):
+            return bool(int(line.split()[1], 16) >> (signum - 1) & 1)
+    return True
+
+
+def _to_another_thread(proc: subprocess.Popen[str], signum: int) -> None:
+    """The signal to one thread other than the main one, as the kernel may deliver a signal sent
+    to the process: its handler then runs on that thread and the main thread is not interrupted.
+    """
+    tgkill = _tgkill()
+    assert tgkill is not None
+    threads = sorted(int(t) for t in os.listdir(f"/proc/{proc.pid}/task") if int(t) != proc.pid)
+    target = next(t for t in threads if not _blocked(proc.pid, t, signum))
+    assert tgkill(proc.pid, target, signum) == 0, os.strerror(ctypes.get_errno())
+
+
+def _drive_then_stop(twin: Twin, tmp_path: Path, signum: int,
+                     send: Callable[[subprocess.Popen[str], int], None] | None = None) -> None:
     audit = tmp_path / "audit.jsonl"
     proc = _start_run(["--grpc", twin.target, "--audit", str(audit)])
     try:
@@ -126,8 +202,9 @@ def test_a_signal_sends_a_zero_velocity_and_releases_manual_control(
         assert moving
         assert twin.robot.manual_control_enabled
     finally:
-        output = _stop_run(proc, signum)
+        output = _stop_run(proc, signum, send)
     assert proc.returncode == 0, output
+    assert f"{signal.Signals(signum).name} received" in output
     assert "sending a zero velocity and releasing manual control" in output
     assert twin.robot.last_command == STOP_COMMAND
     assert not twin.robot.manual_control_enabled
@@ -135,6 +212,27 @@ def test_a_signal_sends_a_zero_velocity_and_releases_manual_control(
     verification = verify_file(audit)
     assert verification.ok, verification
     assert json.loads(audit.read_text().splitlines()[-1])["kind"] == "end"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_sends_a_zero_velocity_and_releases_manual_control(
+    twin: Twin, tmp_path: Path, signum: signal.Signals,
+) -> None:
+    _drive_then_stop(twin, tmp_path, signum)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir() or _tgkill() is None,
+                    reason="needs Linux's /proc and glibc's tgkill")
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_handled_on_another_thread_stops_it_too(
+    twin: Twin, tmp_path: Path, signum: signal.Signals,
+) -> None:
+    """The hang of issue 17 item 3, made deterministic: the kernel ran the signal's handler on a
+    thread other than the main one (a thread changing its signal mask, as every new thread
+    does, took it), so a main thread asleep in ``Event.wait()`` never woke (docs/grpc.md)."""
+    _drive_then_stop(twin, tmp_path, signum, _to_another_thread)
 
 
 @pytest.mark.slow
