@@ -14,8 +14,9 @@ Foxglove live view (docs/live.md) on loopback port ``--live-port`` (8765), with 
 odometry as the path; a view that cannot start is one ERROR line and the robot is driven all the
 same.
 
-On SIGINT or SIGTERM both loops stop, then a zero velocity is sent and manual control released. A
-lost connection is logged; the robot stops by itself when its hold runs out, and the loop keeps
+On SIGINT or SIGTERM both loops stop (a hung one is abandoned after a bounded wait, logged), then
+a zero velocity is sent and manual control released (docs/grpc.md, "Stopping"). A lost
+connection is logged; the robot stops by itself when its hold runs out, and the loop keeps
 reconnecting.
 
 Exit status: 0 when the final stop reached the robot; 1 when it could not be sent (the robot
