@@ -6,7 +6,10 @@ a timer through the supervisor's own injection points: the estimator object, the
 the planner factories of a copied registry and the command filter object. Stages:
 
 - estimation: ``Estimator.update`` (sector distances, classes, robot-frame points, filtering);
-- machine: ``SupervisorMachine.handle`` (the transition, with its audit listener);
+- machine: ``SupervisorMachine.handle`` (the transition, with its audit listener), only on
+  scans whose event changes the state: the supervisor does not send an event whose declared
+  transition is a self-transition (docs/performance.md, "Deciding without waiting for the
+  machine"), so this stage has fewer samples than the others;
 - planner: ``Planner.plan`` (only on scans that reach FORWARD; fallbacks included);
 - filter: ``CommandFilter.apply`` (the velocity filter, every decision);
 - other: the rest of ``on_scan`` (validation, classification, watchdog, bookkeeping).

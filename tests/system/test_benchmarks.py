@@ -57,10 +57,13 @@ def test_bench_tick_cost_times_every_stage(tmp_path: Path) -> None:
     _run_benchmark("benchmarks.bench_tick_cost", "--planners", "reactive", "--rays", "400",
                    "--scans", "60", "--json", str(tmp_path / "tick.json"))
     (row,) = _json(tmp_path / "tick.json")
-    for stage in ("estimation", "machine", "filter", "total", "other"):
+    for stage in ("estimation", "filter", "total", "other"):
         assert row["stats"][stage]["n"] == 60, stage
         assert row["stats"][stage]["p50"] >= 0.0
     assert 0 < row["stats"]["planner"]["n"] <= 60  # only scans that reach FORWARD plan
+    # only scans whose event changes the state send it to the machine (self-transitions are not
+    # sent); random rooms change it on some scans, not all
+    assert 0 < row["stats"]["machine"]["n"] < 60
     assert row["stats"]["total"]["p50"] >= row["stats"]["estimation"]["p50"]
     assert row["cpu"]["total"]["n"] == 60
 
