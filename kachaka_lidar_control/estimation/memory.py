@@ -430,11 +430,17 @@ class SeenGrid:
         self.occupied: BoolArray = np.zeros((self.n, self.n), dtype=bool)
         self.origin = (-0.5 * self.size, -0.5 * self.size)
 
+    def keeps(self, x: float, y: float) -> bool:
+        """Whether :meth:`follow` leaves the window where it is for ``(x, y)`` [m] (False for
+        NaN)."""
+        cx, cy = self.origin[0] + 0.5 * self.size, self.origin[1] + 0.5 * self.size
+        return abs(x - cx) <= 0.25 * self.size and abs(y - cy) <= 0.25 * self.size
+
     def follow(self, x: float, y: float) -> None:
         """Keep ``(x, y)`` [m] near the centre of the window."""
-        cx, cy = self.origin[0] + 0.5 * self.size, self.origin[1] + 0.5 * self.size
-        if abs(x - cx) <= 0.25 * self.size and abs(y - cy) <= 0.25 * self.size:
+        if self.keeps(x, y):
             return
+        cx, cy = self.origin[0] + 0.5 * self.size, self.origin[1] + 0.5 * self.size
         shift_x = round((x - cx) / self.cell)
         shift_y = round((y - cy) / self.cell)
         src_x = slice(max(shift_x, 0), self.n + min(shift_x, 0))
@@ -664,9 +670,14 @@ class ObstacleMemory:
             grid.occupied[ix[through], iy[through]] = False
         if points.size == 0:
             return
+        grid.mark_occupied(self._occupying(points, pose))
+
+    def _occupying(self, points: FloatArray, pose: Pose2D) -> FloatArray:
+        """The scan's finite obstacle points (``base_link`` at ``pose``) within ``seen_range`` of
+        the laser, in the odometry frame: the ones that mark their cells occupied."""
         pts = points[np.all(np.isfinite(points), axis=1)]
         near = np.hypot(pts[:, 0] - self.mount.x, pts[:, 1]) <= self.config.seen_range
-        grid.mark_occupied(compose(pose, pts[near]))
+        return compose(pose, pts[near])
 
     def _mark_observed(self, bearings: FloatArray, reach: FloatArray, pose: Pose2D) -> None:
         length = np.minimum(reach, self.config.seen_range)
@@ -720,10 +731,8 @@ class ObstacleMemory:
             return False
         _, reach, points, pose = self._unsettled
         grid = self._grid
-        half = 0.25 * grid.size
-        cx, cy = grid.origin[0] + 2.0 * half, grid.origin[1] + 2.0 * half
-        if not (abs(pose.x - cx) <= half and abs(pose.y - cy) <= half  # NaN: False
-                and math.isfinite(pose.yaw) and bool(np.all(np.isfinite(reach)))):
+        if not (grid.keeps(pose.x, pose.y) and math.isfinite(pose.yaw)
+                and bool(np.all(np.isfinite(reach)))):
             return False
         bx, by, inside = grid._index(xy)
         if not (bool(np.all(inside))
@@ -731,9 +740,7 @@ class ObstacleMemory:
             return False
         if points.size == 0:
             return True
-        pts = points[np.all(np.isfinite(points), axis=1)]
-        near = np.hypot(pts[:, 0] - self.mount.x, pts[:, 1]) <= self.config.seen_range
-        ox, oy, inside = grid._index(compose(pose, pts[near]))
+        ox, oy, inside = grid._index(self._occupying(points, pose))
         occupied = np.zeros_like(grid.occupied)
         occupied[ox[inside], oy[inside]] = True
         return not bool(np.any(occupied[bx, by]))
