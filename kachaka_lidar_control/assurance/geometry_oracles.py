@@ -276,7 +276,7 @@ def _scene(rng: np.random.Generator, fp: Footprint) -> FloatArray:
     return pts
 
 
-def _default_gate() -> tuple[VelocityFilterConfig, Limits, safety_geometry.RolloutModel]:
+def default_gate() -> tuple[VelocityFilterConfig, Limits, safety_geometry.RolloutModel]:
     """The default filter settings and limits, and the roll-out model the gate is judged with
     (built here from them, not by the filter's own code)."""
     cfg, lim = VelocityFilterConfig(), Limits()
@@ -292,7 +292,7 @@ def rollout_gate_oracle(
     """The roll-out gate passes a command only when the integrated motion keeps its promise."""
     start = time.perf_counter()
     rng = np.random.default_rng(143)
-    cfg, lim, model = _default_gate()
+    cfg, lim, model = default_gate()
     body = body_polygon(fp)
     unsound: list[str] = []
     passed = refused = 0
@@ -362,7 +362,7 @@ def uncertain_gate_oracle(
     """
     start = time.perf_counter()
     rng = np.random.default_rng(145)
-    cfg, lim, model = _default_gate()
+    cfg, lim, model = default_gate()
     body = body_polygon(fp)
     r = reach(body)
     unsound: list[str] = []
@@ -599,7 +599,7 @@ def _case_margins(body: Polygon, case: GateCase,
     """Bounds of each point's clearance beyond the gate's promise over the case's motion,
     ``(lower, upper)`` [m]; a case the coarse sampling leaves undecided is integrated again
     5 times finer, once (``motions`` caches the integrations by command and step)."""
-    cfg, lim, _ = _default_gate()
+    cfg, lim, _ = default_gate()
     h0 = oracle_distance(body, case.points[:, 0], case.points[:, 1])
     floor = np.minimum(cfg.check_margin, np.maximum(h0 - case.err, 0.0))
     need = floor - np.minimum(1e-4, 0.5 * floor)
@@ -638,7 +638,7 @@ def rollout_gate_complete(
     """
     start = time.perf_counter()
     rng = np.random.default_rng(146)
-    cfg, lim, model = _default_gate()
+    cfg, lim, model = default_gate()
     body = body_polygon(fp)
     bad: list[str] = []
     counts = {"pass": 0, "refuse": 0, "undecided": 0}

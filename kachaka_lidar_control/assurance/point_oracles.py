@@ -31,8 +31,8 @@ import numpy.typing as npt
 import shapely
 
 from kachaka_lidar_control.assurance.geometry_oracles import (
-    _default_gate,
     body_polygon,
+    default_gate,
     held_then_braked,
     integrate,
     oracle_distance,
@@ -251,7 +251,7 @@ def barrier_rows_oracle(judged: Callable[..., tuple[FloatArray, FloatArray]] = s
     rng = np.random.default_rng(seed)
     fp = KACHAKA_FOOTPRINT
     body = body_polygon(fp)
-    cfg = _default_gate()[0]
+    cfg = default_gate()[0]
     bad: list[str] = []
     checked = 0
     for k in range(30):
@@ -311,7 +311,7 @@ def rollout_poses_oracle(judged: Callable[..., FloatArray] = sg.rollout_poses,
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
     fp = KACHAKA_FOOTPRINT
-    cfg, _, model = _default_gate()
+    cfg, _, model = default_gate()
     corners = _corners(fp)
     reach = fp.turning_radius
     bad: list[str] = []
