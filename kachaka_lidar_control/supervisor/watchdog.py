@@ -75,20 +75,48 @@ class LatenessMonitor:
 
     horizon: float = 5.0
     _seen: deque[tuple[float, float]] = field(default_factory=deque)
+    # The window's running minimum (a monotonic queue): (position, delay) of the delays that may
+    # still become the minimum, in arrival order with non-decreasing delays, so the first is the
+    # earliest of the smallest. Positions count the delays ever recorded; _first is _seen[0]'s.
+    # NaN delays (a NaN receipt time) are not queued: ``min`` never picks one unless it comes
+    # first in the window, and then the answer is NaN whatever follows (excess below).
+    _minima: deque[tuple[int, float]] = field(default_factory=deque, init=False, repr=False)
+    _first: int = field(default=0, init=False, repr=False)
+    _next: int = field(default=0, init=False, repr=False)
 
     def excess(self, stamp: float, now: float) -> float | None:
         """Record a scan stamped ``stamp`` [s] and received at ``now`` [s]; return its excess
-        delay [s] over the usual one (>= 0), or None when the stamp says nothing."""
+        delay [s] over the usual one (>= 0), or None when the stamp says nothing.
+
+        The usual delay is the window's ``min`` (Python's: the first of the smallest, NaN when
+        the window starts with a NaN), kept by a monotonic queue: constant time per scan
+        instead of a pass over the window's 50-200 scans (docs/performance.md, "The node's own
+        layer").
+        """
         if stamp == 0.0 or not math.isfinite(stamp):
             return None
-        if self._seen and now < self._seen[-1][0]:
-            self._seen.clear()
+        seen, minima = self._seen, self._minima
+        if seen and now < seen[-1][0]:
+            seen.clear()
+            minima.clear()
+            self._first = self._next
         delay = now - stamp
-        self._seen.append((now, delay))
-        while len(self._seen) > 1 and now - self._seen[1][0] >= self.horizon:
-            self._seen.popleft()
-        return delay - min(d for _, d in self._seen)
+        seen.append((now, delay))
+        if delay == delay:  # not NaN
+            while minima and minima[-1][1] > delay:
+                minima.pop()
+            minima.append((self._next, delay))
+        self._next += 1
+        while len(seen) > 1 and now - seen[1][0] >= self.horizon:
+            seen.popleft()
+            self._first += 1
+            if minima and minima[0][0] < self._first:
+                minima.popleft()
+        first = seen[0][1]
+        return delay - (first if first != first else minima[0][1])
 
     def reset(self) -> None:
         """Forget the recorded delays."""
         self._seen.clear()
+        self._minima.clear()
+        self._first = self._next
