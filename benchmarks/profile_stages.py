@@ -21,7 +21,9 @@ Stages of one scan (the node's ``_on_scan``):
   ``planner``: the planner guard's ``plan``;
   ``compensate``: the points moved to the command's effect (scan and memory, incl. their
   ``pose_at``); ``unobserved``: the never-observed check (every call); ``filter``:
-  ``CommandFilter.apply``; ``publish``: ``twist_from_command`` and ``Publisher.publish``;
+  ``CommandFilter.apply``; ``publish``: the command's message (``twist_from_command``, or since
+  the node publishes serialized Twists, its ``CommandEncoder``) and ``Publisher.publish``, so
+  two calls per scan;
 - ``to_publish``: the callback's entry to the end of the publish (what the command waited for);
   ``decide_other``: ``to_publish`` minus the stages inside it (the supervisor's own bookkeeping,
   the wrappers' own cost, about 1 us per wrapped call);
@@ -150,6 +152,7 @@ def serve(out: Path, ros_args: list[str]) -> int:
     node = TimedNode()
     if node.refusal:
         return cn.refuse_to_start(node, stop)
+    node._encode = counters.wrap("publish", node._encode)  # type: ignore[method-assign]
     node.cmd_pub = Publisher(node.cmd_pub)  # type: ignore[assignment]
     sup = node.supervisor
     publish_wrapped = counters.wrap("publish", node.cmd_pub.publish)

@@ -59,6 +59,7 @@ from kachaka_lidar_control.planners import (
     default_registry,
 )
 from kachaka_lidar_control.ros.conversions import (
+    CommandEncoder,
     pose_from_msg,
     scan_from_msg,
     stamp_to_seconds,
@@ -106,6 +107,9 @@ class ControllerNode(Node):
         #: only ``cmd_pub``: ``main`` publishes zero Twists on it and exits.
         self.refusal = self._startup_problems()
         self.cmd_pub = self.create_publisher(Twist, settings.node.cmd_vel_topic, 10)
+        # decisions leave as serialized Twists (ros/conversions.py); stops on the way out and
+        # while refusing to start as Twist messages
+        self._encode = CommandEncoder()
         self._audit_sink: JsonlAuditSink | None = None
         self._deferred: list[AuditRecord] | None = None
         if not self.refusal:
@@ -219,7 +223,7 @@ class ControllerNode(Node):
                 "supervisor failed on this input; publishing a stop:\n" + traceback.format_exc()
             )
             command = STOP_COMMAND
-        self.cmd_pub.publish(twist_from_command(command))
+        self.cmd_pub.publish(self._encode(command))
         deferred, self._deferred = self._deferred, None
         for record in deferred:
             self._write_record(record)
