@@ -12,14 +12,23 @@ temporaries. numba compiles it once per machine (``cache=True`` keeps the machin
 this file, or in numba's user cache when that is not writable); :func:`warm_up` compiles it at
 import so no scan ever waits for the compiler.
 
+:func:`moved_points` is the supervisor's motion compensation of a scan's points in one pass: each
+point moved from the pose it was seen at to the pose where the command takes effect (what
+``memory.relative(effect, memory.compose(seen, points))`` computes with about twenty numpy calls),
+with the remembered points and every point's uncertainty appended.
+
 Invariants: same results as the interpreted per-ray loop, float for float (IEEE semantics: no
 fast-math, so NaN compares false exactly as in Python); never raises for any float content of the
 readings; the points come grouped by sector (front, right, left) and in ray order within each.
+:func:`moved_points` gives numpy's results bit for bit: the same operations in the same order
+(no fused multiply-add: numba compiles without fastmath), with the cosines and sines computed
+by the caller (``math.cos``, ``math.sin``), never by the kernel.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -142,6 +151,61 @@ def interpret(
     return out
 
 
+@compiled(nogil=False)  # on the scan path: keeps the GIL (docs/performance.md)
+def _moved(points: Any, x1: float, y1: float, c1: float, s1: float, x2: float, y2: float,
+           c2: float, s2: float, error: float, remembered: Any,
+           remembered_errors: Any) -> Any:  # pragma: no cover - compiled; tested against numpy
+    n = points.shape[0]
+    m = remembered.shape[0]
+    out = np.empty((n + m, 2))
+    errors = np.empty(n + m)
+    for i in range(n):
+        px = points[i, 0]
+        py = points[i, 1]
+        # compose(seen, p): the point in the odometry frame
+        wx = x1 + c1 * px - s1 * py
+        wy = y1 + s1 * px + c1 * py
+        # relative(effect, w): in the frame of the pose where the command takes effect
+        dx = wx - x2
+        dy = wy - y2
+        out[i, 0] = c2 * dx + s2 * dy
+        out[i, 1] = -s2 * dx + c2 * dy
+        errors[i] = error
+    for j in range(m):
+        out[n + j, 0] = remembered[j, 0]
+        out[n + j, 1] = remembered[j, 1]
+        errors[n + j] = remembered_errors[j]
+    return out, errors
+
+
+def moved_points(
+    points: FloatArray, seen: tuple[float, float, float], effect: tuple[float, float, float],
+    error: float, remembered: FloatArray, remembered_errors: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """A scan's points at the pose where a command takes effect, then the remembered ones.
+
+    Args:
+        points: ``(N, 2)`` points [m] in the frame of the pose ``seen``.
+        seen: ``(x, y, yaw)`` [m, rad] of the pose the points were seen at (odometry frame).
+        effect: ``(x, y, yaw)`` [m, rad] of the pose where the command takes effect.
+        error: the uncertainty [m] of the motion between the two poses (every scan point's).
+        remembered: ``(M, 2)`` points [m] already in the frame of ``effect``.
+        remembered_errors: ``(M,)`` their uncertainties [m].
+
+    Returns:
+        ``(N + M, 2)`` points [m] in the frame of ``effect`` and ``(N + M,)`` uncertainties [m]:
+        the scan's points (``relative(effect, compose(seen, points))``, bit for bit) followed by
+        the remembered ones.
+    """
+    x1, y1, yaw1 = seen
+    x2, y2, yaw2 = effect
+    out: tuple[FloatArray, FloatArray] = _moved(
+        points, float(x1), float(y1), math.cos(yaw1), math.sin(yaw1), float(x2), float(y2),
+        math.cos(yaw2), math.sin(yaw2), float(error), remembered, remembered_errors,
+    )
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) the variants a running node uses.
 
@@ -155,6 +219,8 @@ def warm_up() -> None:
     trig = np.zeros(3)
     for ranges in (writable, read_only):
         interpret(ranges, order, trig, trig, (0, 1, 2, 3), 0.1, 10.0, 0.0, (0.0, 0.0, 0.0))
+    points = np.zeros((1, 2))
+    moved_points(points, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, points, np.zeros(1))
 
 
 warm_up()

@@ -53,14 +53,13 @@ import numpy as np
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Pose2D, Scan, ValidScan
+from kachaka_lidar_control.estimation.kernel import moved_points
 from kachaka_lidar_control.estimation.memory import (
     LaserMount,
     MotionTrack,
     ObstacleMemory,
     TrackPose,
-    compose,
     point_age,
-    relative,
     relative_error,
     swept_body_points,
 )
@@ -595,14 +594,12 @@ class Supervisor:
         bounds each true point's distance by it (safety/geometry.py, "Uncertain points")."""
         at_scan = self._at_scan if self._at_scan is not None else self.motion.pose_at(
             self._scan_time)
-        current = relative(effect.pose, compose(at_scan.pose, points)) if points.size else points
         error = relative_error(at_scan, effect.error, effect.chain)
-        current_errors = np.full(current.shape[0], error)
         remembered, errors = self.memory.points(effect, before=self._scan_time)
-        if remembered.shape[0] == 0:
-            return current, current_errors
-        return (np.concatenate((current, remembered)),
-                np.concatenate((current_errors, np.asarray(errors, dtype=np.float64))))
+        seen, at = at_scan.pose, effect.pose
+        # one compiled pass: relative(effect, compose(seen, points)), then the remembered points
+        return moved_points(points, (seen.x, seen.y, seen.yaw), (at.x, at.y, at.yaw), error,
+                            remembered, np.asarray(errors, dtype=np.float64))
 
     def _sweeps_unobserved(self, command: Command, effect: TrackPose) -> bool:
         """Whether turning with ``command`` reaches space no ray has covered since start-up."""
