@@ -37,6 +37,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -99,6 +100,12 @@ class ControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
+        # The node's clock (ROS time: the system's, or /clock with use_sim_time) read as
+        # Clock.now() reads it, without the Time object it wraps the reading in: about a tenth
+        # of the cost, once per decision (docs/performance.md, "The node's own layer").
+        clock = self.get_clock()
+        self._clock_now: Callable[[], Any] = getattr(
+            getattr(clock, "handle", None), "get_now", clock.now)
         self.registry = default_registry()
         self.binder = ConfigBinder(self, Settings.defaults(self.registry))
         self._bridge = logger_bridge(self)
@@ -190,7 +197,7 @@ class ControllerNode(Node):
     # -- callbacks -------------------------------------------------------------------------------
 
     def _now(self) -> float:
-        return float(self.get_clock().now().nanoseconds) * 1e-9
+        return float(self._clock_now().nanoseconds) * 1e-9
 
     def _on_scan(self, msg: LaserScan) -> None:
         try:
