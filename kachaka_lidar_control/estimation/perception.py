@@ -114,6 +114,10 @@ class Perception:
     too_close: int = 0
 
 
+_STILL = SectorSpeeds()  # no closing speed known (frozen: one instance serves every scan)
+_NOT_GATED = (False, False, False)
+
+
 def classify_front(
     distance: float, count: int, threshold: float, min_valid: int, enter_margin: float = 0.0
 ) -> SectorClass:
@@ -162,6 +166,8 @@ class _Processor:
         # The Kachaka's ray count changes from scan to scan, among a few values: keep the
         # geometries of the last few, least recently used dropped first.
         self._rays: OrderedDict[GeometryKey, RayGeometry] = OrderedDict()
+        # the most recently used geometry, already last in _rays (most scans repeat it)
+        self._last: RayGeometry | None = None
 
     def rays(self, scan: ValidScan) -> RayGeometry:
         g = self.geometry
@@ -169,9 +175,12 @@ class _Processor:
             scan.ranges.size, scan.angle_min, scan.angle_increment, g.laser_yaw,
             g.front_half_angle, g.laser_x,
         )
-        rays = self._rays.get(key)
+        last = self._last
+        if last is not None and last.key == key:
+            return last
+        self._last = rays = self._rays.get(key)
         if rays is None:
-            rays = self._rays[key] = RayGeometry.build(key)
+            self._last = rays = self._rays[key] = RayGeometry.build(key)
             if len(self._rays) > GEOMETRY_CACHE_SIZE:
                 self._rays.popitem(last=False)
         else:
@@ -304,8 +313,8 @@ class Estimator:
         cfg = self.filtering
         counts = SectorCounts(*active.counts)
         measured = _distances(active.minima)
-        speeds = SectorSpeeds()
-        gated = (False, False, False)
+        speeds = _STILL
+        gated = _NOT_GATED
         sectors = measured
         if cfg.enabled and cfg.kalman:
             min_valid = self.geometry.min_valid_rays

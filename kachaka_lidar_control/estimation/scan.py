@@ -40,15 +40,22 @@ class ScanRejection(str, Enum):
     BAD_RANGE_LIMITS = "bad_range_limits"
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _check_types(scan: Scan) -> bool:
     r = scan.ranges
-    if scan.malformed or not isinstance(r, np.ndarray) or r.ndim != 1 or r.dtype != np.float64:
+    if scan.malformed or not isinstance(r, np.ndarray) or r.ndim != 1 or (
+            r.dtype is not _FLOAT64 and r.dtype != np.float64):
         return False
-    scalars = (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max, scan.stamp)
-    if all(type(v) is float for v in scalars):  # what Scan.from_fields builds: the fast path
+    a0, inc, lo, hi, t = (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max,
+                          scan.stamp)
+    if (type(a0) is float and type(inc) is float and type(lo) is float and type(hi) is float
+            and type(t) is float):  # what the node's conversion and from_fields build
         return True
     return all(
-        isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in scalars
+        isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+        for v in (a0, inc, lo, hi, t)
     )
 
 
