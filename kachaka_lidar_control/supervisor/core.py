@@ -448,10 +448,11 @@ class Supervisor:
         self._at_scan = at_scan
         self.watchdog.feed(now)
         self._receipts.append(now)
-        _LOG.debug(
-            "sectors front=%.3f right=%.3f left=%.3f",
-            perception.sectors.front, perception.sectors.right, perception.sectors.left,
-        )
+        if _LOG.isEnabledFor(logging.DEBUG):  # its arguments are not free on the scan path
+            _LOG.debug(
+                "sectors front=%.3f right=%.3f left=%.3f",
+                perception.sectors.front, perception.sectors.right, perception.sectors.left,
+            )
         return self._decide(now, replan=True)
 
     def _observe_closing(self, valid: ValidScan, perception: Perception, at_scan: TrackPose,
@@ -511,7 +512,8 @@ class Supervisor:
         """The machine's state after ``event``: sent now, not at all (a self-transition), or
         at the next :meth:`settle` while decisions are held (see the module docstring)."""
         current = self.machine.state_name
-        target = None if _TARGETS is None else _TARGETS.get((current, event.value))
+        # an Event is a str enum: it hashes and compares as its value, the targets' key
+        target = None if _TARGETS is None else _TARGETS.get((current, event))
         if target is None:  # not declared as expected: the machine decides (and may raise)
             return self.machine.handle(event, context=context)
         if target == current:
