@@ -18,6 +18,7 @@ moving code onto the protocol does not change what the node computes.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -59,23 +60,21 @@ class Ops(Protocol):
 
 
 class FloatOps:
-    """Python floats (the node's scalar arithmetic)."""
+    """Python floats (the node's scalar arithmetic).
+
+    ``min``, ``max``, ``abs`` and ``hypot`` are the builtins themselves (``min(a, b)``,
+    ``max(a, b)``, ``abs(a)``, ``math.hypot(a, b)``): no Python frame around them, which counts
+    where they run per command of the motion track on every scan (docs/performance.md, "The
+    node's own layer").
+    """
 
     def where(self, cond: Any, a: Num, b: Num) -> Num:
         """``a if cond else b``."""
         return a if cond else b
 
-    def min(self, a: Num, b: Num) -> Num:
-        """``min(a, b)``."""
-        return min(a, b)
-
-    def max(self, a: Num, b: Num) -> Num:
-        """``max(a, b)``."""
-        return max(a, b)
-
-    def abs(self, a: Num) -> Num:
-        """``abs(a)``."""
-        return abs(a)
+    min: Callable[[Num, Num], Num] = staticmethod(min)
+    max: Callable[[Num, Num], Num] = staticmethod(max)
+    abs: Callable[[Num], Num] = staticmethod(abs)
 
     def both(self, a: Any, b: Any) -> Any:
         """``a and b``."""
@@ -85,9 +84,7 @@ class FloatOps:
         """``min(values, default=initial)`` folded with ``initial``."""
         return min([initial, *values])
 
-    def hypot(self, a: Num, b: Num) -> Num:
-        """``math.hypot``."""
-        return math.hypot(a, b)
+    hypot: Callable[[Num, Num], Num] = staticmethod(math.hypot)
 
 
 class ArrayOps(FloatOps):
