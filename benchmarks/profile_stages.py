@@ -24,9 +24,12 @@ Stages of one scan (the node's ``_on_scan``):
   ``CommandFilter.apply``; ``publish``: the command's message (``twist_from_command``, or since
   the node publishes serialized Twists, its ``CommandEncoder``) and ``Publisher.publish``, so
   two calls per scan;
-- ``to_publish``: the callback's entry to the end of the publish (what the command waited for);
+- ``to_publish``: the callback's entry to the end of the publish (what the command waited for),
+  and ``to_publish_cpu`` the same span in CPU time;
   ``decide_other``: ``to_publish`` minus the stages inside it (the supervisor's own bookkeeping,
-  the wrappers' own cost, about 1 us per wrapped call);
+  the wrappers' own cost, about 1 us per wrapped call); of it, also timed on their own:
+  ``closing`` (``ClosingMonitor.observe``, the clearance-rate stop), ``lateness``
+  (``LatenessMonitor.excess``) and ``now`` (the node's clock read, ``ControllerNode._now``);
 - ``after_publish``: the end of the publish to the callback's exit: ``settle``
   (``Supervisor.settle``: the held machine sends and audit records, the scan's marking of
   observed space if still due, the observers) and the audit records' writing (``audit``, every
@@ -61,7 +64,8 @@ from kachaka_lidar_control.ros.processes import NodeProcess, child_env
 
 STAGES = ("arrival", "convert", "validate", "estimation", "memory", "pose_at", "machine",
           "machine_outer", "planner", "compensate", "unobserved", "filter", "publish",
-          "to_publish", "decide_other", "after_publish", "settle", "audit", "log", "callback")
+          "to_publish", "to_publish_cpu", "decide_other", "closing", "lateness", "now",
+          "after_publish", "settle", "audit", "log", "callback")
 INNER = ("convert", "validate", "estimation", "memory", "machine_outer", "planner", "compensate",
          "unobserved", "filter", "publish")  # disjoint stages inside to_publish
 # pose_at is called inside compensate and unobserved too: only its calls outside them are inner
@@ -121,10 +125,12 @@ def serve(out: Path, ros_args: list[str]) -> int:
         def __init__(self, inner: Any) -> None:
             self.inner = inner
             self.done = 0
+            self.done_cpu = 0
 
         def publish(self, msg: Any) -> None:
             self.inner.publish(msg)
             self.done = time.perf_counter_ns()
+            self.done_cpu = time.thread_time_ns()
 
         def __getattr__(self, name: str) -> Any:
             return getattr(self.inner, name)
@@ -143,6 +149,7 @@ def serve(out: Path, ros_args: list[str]) -> int:
             pub = self.cmd_pub
             if isinstance(pub, Publisher) and pub.done >= w0:
                 counters.add("to_publish", pub.done - w0, 0)
+                counters.add("to_publish_cpu", pub.done - w0, pub.done_cpu - c0)
                 counters.add("after_publish", w1 - pub.done, 0)
             counters.records.append(counters.scan)
             counters.scan = {}
@@ -162,6 +169,9 @@ def serve(out: Path, ros_args: list[str]) -> int:
     sup.motion.pose_at = counters.wrap("pose_at", sup.motion.pose_at)  # type: ignore[method-assign]
     sup.machine.handle = counters.wrap("machine", sup.machine.handle)  # type: ignore[method-assign]
     sup.settle = counters.wrap("settle", sup.settle)  # type: ignore[method-assign]
+    sup.closing.observe = counters.wrap("closing", sup.closing.observe)  # type: ignore[method-assign]
+    sup.lateness.excess = counters.wrap("lateness", sup.lateness.excess)  # type: ignore[method-assign]
+    node._now = counters.wrap("now", node._now)  # type: ignore[method-assign]
     sup._guard.plan = counters.wrap("planner", sup._guard.plan)  # type: ignore[method-assign]
     sup._compensated_points = counters.wrap(  # type: ignore[method-assign]
         "compensate", sup._compensated_points)
