@@ -25,7 +25,16 @@ What the test cannot see it cannot report: a mover coming out of the blind rear 
 moved farther than ``max_speed`` times the interval (no correspondence), gives no evidence. It
 only ever stops the robot; it never makes a command faster.
 
-Invariants: pure numpy, no clock (every time is an argument [s]), no random numbers; a
+How: the test runs on the command's path, so it is three compiled passes (numba, through
+``estimation.kernel.compiled``, compiled at import): :func:`_prepare` (the finite points, the
+scan kept as a reference), :func:`_near` (the points within range, placed in the reference's
+frame) and :func:`_closing` (moved in, nearest reference point by a search that skips what
+cannot be nearer, speeds), with numpy's ``arctan2`` between the last two. They compute what the
+vectorised numpy test computes, operation for operation and with numpy's tie rules; that test is
+kept as their oracle (``assurance/closing_oracle.py``; tests/unit/supervisor/
+test_closing_kernel.py requires equal results, float for float, docs/performance.md).
+
+Invariants: no clock (every time is an argument [s]), no random numbers, no fast-math; a
 non-finite point or pose never enters the history; an exception inside the test is the caller's
 to treat (the supervisor engages the stop, fail closed). Units: m, s, rad, m/s.
 """
@@ -42,19 +51,11 @@ import numpy as np
 import numpy.typing as npt
 
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
-from kachaka_lidar_control.core.geometry import footprint_distance
 from kachaka_lidar_control.core.values import Footprint, ValidScan
-from kachaka_lidar_control.estimation.memory import (
-    LaserMount,
-    TrackPose,
-    compose,
-    ray_reach,
-    relative,
-    relative_error,
-)
+from kachaka_lidar_control.estimation.kernel import compiled
+from kachaka_lidar_control.estimation.memory import LaserMount, TrackPose, relative_error
 
 FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 
 STOP_REASON = "obstacle closing"
 """The reason of the filter intervention while the stop is engaged (audited)."""
@@ -133,35 +134,325 @@ class Closing:
 
 
 @dataclass(frozen=True)
-class _Reference:
+class Reference:
+    """A scan kept as a later reference (built by :func:`prepare`).
+
+    Attributes:
+        stamp: its time [s].
+        at: the motion track's pose at ``stamp``.
+        world: its finite obstacle points in the odometry frame [m] (``(M, 2)``).
+        reach: how far each of its rays vouches for free space [m] (``(R,)``, REP 117).
+        angle_min: its first ray's angle in the laser frame [rad].
+        angle_increment: the angle between its rays [rad].
+    """
+
     stamp: float
     at: TrackPose
-    world: FloatArray       # the scan's obstacle points, odometry frame [m]
-    reach: FloatArray       # how far each ray vouches for free space [m]
+    world: FloatArray
+    reach: FloatArray
     angle_min: float
     angle_increment: float
 
 
-def moved_in(local: FloatArray, ref: _Reference, mount: LaserMount, tolerance: float,
-             margin: int) -> BoolArray:
-    """Whether every ray of ``ref`` within ``margin`` rays of each point's bearing reached more
-    than ``tolerance`` [m] beyond it (``local``: the points in the reference's ``base_link``)."""
-    lx, ly = local[:, 0] - mount.x, local[:, 1]
-    rng = np.hypot(lx, ly)
-    size = ref.reach.size
-    turn = round(2.0 * math.pi / ref.angle_increment)
-    angle = np.mod(np.arctan2(ly, lx) - mount.yaw - ref.angle_min, 2.0 * math.pi)
-    centre = np.rint(angle / ref.angle_increment).astype(np.intp)
-    out = np.ones(local.shape[0], dtype=bool)
-    for offset in range(-margin, margin + 1):
-        ray = centre + offset
-        if turn >= size:  # a full circle wraps around; a partial scan does not
-            ray = np.mod(ray, turn)
-        inside = (ray >= 0) & (ray < size)
-        beyond = np.zeros(local.shape[0], dtype=bool)
-        beyond[inside] = ref.reach[ray[inside]] > rng[inside] + tolerance
-        out &= beyond
-    return out
+_NO_POINTS = np.zeros((0, 2))
+_NO_POINTS.setflags(write=False)
+_SLACK = 1e-6
+"""[m] added to the box that bounds the reference points a moved-in point may come from
+(:func:`_around`): more than any rounding of its edges."""
+
+
+@compiled(nogil=False)  # on the command's path: keeps the GIL (docs/performance.md)
+def _prepare(points: Any, ranges: Any, range_min: float, range_max: float, x: float, y: float,
+             c: float, s: float) -> Any:  # pragma: no cover - compiled
+    """The finite rows of ``points``, the same placed at the pose ``(x, y)`` of heading cosine
+    ``c`` and sine ``s`` (``memory.compose``'s arithmetic), and each ray's reach
+    (``memory.ray_reach``'s cases, in its order of precedence)."""
+    n = 0
+    for i in range(points.shape[0]):
+        if math.isfinite(points[i, 0]) and math.isfinite(points[i, 1]):
+            n += 1
+    pts = np.empty((n, 2))
+    world = np.empty((n, 2))
+    k = 0
+    for i in range(points.shape[0]):
+        px, py = points[i, 0], points[i, 1]
+        if math.isfinite(px) and math.isfinite(py):
+            pts[k, 0], pts[k, 1] = px, py
+            world[k, 0] = x + c * px - s * py
+            world[k, 1] = y + s * px + c * py
+            k += 1
+    reach = np.zeros(ranges.size)
+    inf = np.inf
+    for i in range(ranges.size):
+        r = ranges[i]
+        if r == inf:
+            reach[i] = range_max
+        elif r == -inf:
+            reach[i] = range_min
+        elif math.isfinite(r):
+            if r >= range_min and r <= range_max:
+                reach[i] = r
+            elif r > 0.0 and r < range_min:
+                reach[i] = range_min
+    return pts, world, reach
+
+
+@compiled(nogil=False)
+def _near(pts: Any, within: float, x_back: float, x_front: float, half_width: float, x: float,
+          y: float, c: float, s: float, x0: float, y0: float, c0: float, s0: float,
+          laser_x: float) -> Any:  # pragma: no cover - compiled
+    """The points of ``pts`` within ``within`` [m] of the footprint: themselves, their footprint
+    distance, and their position in the reference's ``base_link`` (pose ``(x0, y0)``, heading
+    cosine and sine ``c0``, ``s0``; this scan's pose ``(x, y, c, s)``) relative to the laser's
+    forward offset (``x - laser_x``, ``y``): ``compose``, ``relative`` and ``footprint_distance``
+    of estimation/memory.py and core/geometry.py, operation for operation."""
+    n = pts.shape[0]
+    dist = np.empty(n)
+    k = 0
+    for i in range(n):
+        dist[i] = _clearance(pts[i, 0], pts[i, 1], x_back, x_front, half_width)
+        if dist[i] <= within:
+            k += 1
+    cand = np.empty((k, 2))
+    cdist = np.empty(k)
+    lx = np.empty(k)
+    ly = np.empty(k)
+    j = 0
+    for i in range(n):
+        if dist[i] <= within:
+            px, py = pts[i, 0], pts[i, 1]
+            cand[j, 0], cand[j, 1] = px, py
+            cdist[j] = dist[i]
+            dx = (x + c * px - s * py) - x0
+            dy = (y + s * px + c * py) - y0
+            lx[j] = (c0 * dx + s0 * dy) - laser_x
+            ly[j] = -s0 * dx + c0 * dy
+            j += 1
+    return cand, cdist, lx, ly
+
+
+@compiled(nogil=False)
+def _clearance(x: float, y: float, x_back: float, x_front: float,
+               half_width: float) -> float:  # pragma: no cover - compiled
+    """``core.geometry.footprint_distance`` of one point, operation for operation."""
+    dx = x - min(max(x, x_back), x_front)
+    dy = y - min(max(y, -half_width), half_width)
+    return math.hypot(dx, dy)
+
+
+@compiled(nogil=False)
+def _moved_in(lx: Any, ly: Any, bearing: Any, reach: Any, angle_min: float, increment: float,
+              turn: int, laser_yaw: float, tolerance: float,
+              margin: int) -> Any:  # pragma: no cover - compiled
+    """Whether every ray of ``reach`` within ``margin`` rays of each point's bearing reached
+    more than ``tolerance`` [m] beyond it (the point at ``(lx, ly)`` from the laser in the
+    reference's ``base_link``, ``bearing = arctan2(ly, lx)``), and how many did."""
+    k = lx.size
+    size = reach.size
+    wrap = turn >= size  # a full circle wraps around; a partial scan does not
+    two_pi = 2.0 * math.pi
+    moved = np.zeros(k, dtype=np.bool_)
+    n_moved = 0
+    for i in range(k):
+        a = bearing[i] - laser_yaw - angle_min
+        if not math.isfinite(a):  # then the range is NaN or inf too: nothing reaches beyond it
+            continue
+        angle = np.fmod(a, two_pi)  # numpy's mod: fmod (exact), then the divisor's sign
+        if angle < 0.0:
+            angle += two_pi
+        elif angle == 0.0:
+            angle = 0.0
+        centre = int(np.rint(angle / increment))  # rint: half to even, as numpy's
+        bound = math.hypot(lx[i], ly[i]) + tolerance
+        beyond = True
+        for offset in range(-margin, margin + 1):
+            ray = centre + offset
+            if wrap:
+                ray = ray % turn
+                if ray < 0:
+                    ray += turn
+            if not (ray >= 0 and ray < size and reach[ray] > bound):
+                beyond = False
+                break
+        if beyond:
+            moved[i] = True
+            n_moved += 1
+    return moved, n_moved
+
+
+@compiled(nogil=False)
+def _nearest(x: float, y: float, prev: Any, near: Any, limit: float,
+             finite: bool) -> Any:  # pragma: no cover - compiled
+    """The index of the point of ``prev`` (``(M, 2)``) nearest to ``(x, y)`` when its distance is
+    at most ``limit`` [m], else -1: ``numpy.argmin``'s index of the distances (the first
+    minimum, or the first NaN, which is not within the limit: ``NaN <= limit`` is False).
+
+    Not ``finite`` (``prev`` holds a NaN or an infinity): every distance is computed, in order.
+    ``finite`` (then no distance is NaN): only the points ``near`` (indices into ``prev``, in
+    increasing order, a superset of those within ``limit`` of ``(x, y)``) are looked at, and of
+    them a point with a leg longer than ``limit`` or than the best distance so far is farther
+    than both (hypot is at least either leg): its distance is not computed.
+    """
+    best = np.inf
+    b = -1
+    if not finite:
+        for j in range(prev.shape[0]):
+            g = math.hypot(x - prev[j, 0], y - prev[j, 1])
+            if math.isnan(g):
+                return -1
+            if g < best:
+                best, b = g, j
+        return b if best <= limit else -1
+    for j in near:
+        ex, ey = x - prev[j, 0], y - prev[j, 1]
+        if abs(ex) > limit or abs(ey) > limit or abs(ex) > best or abs(ey) > best:
+            continue
+        g = math.hypot(ex, ey)
+        if g < best:
+            best, b = g, j
+    return b if best <= limit else -1
+
+
+@compiled(nogil=False)
+def _around(prev: Any, cand: Any, moved: Any, limit: float) -> Any:  # pragma: no cover
+    """The indices (increasing) of the points of ``prev`` (finite) inside the bounding box of
+    the moved-in points of ``cand`` grown by ``limit`` plus :data:`_SLACK`: any other point has
+    a leg longer than ``limit`` to every one of them (the candidates are near the body, a few
+    metres: the rounding of the box's edges, below 1e-14 m, is far less than the slack)."""
+    x_lo = y_lo = np.inf
+    x_hi = y_hi = -np.inf
+    for i in range(cand.shape[0]):
+        if moved[i]:
+            x_lo, x_hi = min(x_lo, cand[i, 0]), max(x_hi, cand[i, 0])
+            y_lo, y_hi = min(y_lo, cand[i, 1]), max(y_hi, cand[i, 1])
+    grow = limit + _SLACK
+    x_lo, x_hi, y_lo, y_hi = x_lo - grow, x_hi + grow, y_lo - grow, y_hi + grow
+    out = np.empty(prev.shape[0], dtype=np.intp)
+    n = 0
+    for j in range(prev.shape[0]):
+        px, py = prev[j, 0], prev[j, 1]
+        if x_lo <= px <= x_hi and y_lo <= py <= y_hi:
+            out[n] = j
+            n += 1
+    return out[:n]
+
+
+@compiled(nogil=False)
+def _closing(cand: Any, cdist: Any, lx: Any, ly: Any, bearing: Any, reach: Any,
+             angle_min: float, increment: float, turn: int, laser_yaw: float, tolerance: float,
+             margin: int, min_points: int, world: Any, x: float, y: float, c: float, s: float,
+             x_back: float, x_front: float, half_width: float, limit: float, error: float,
+             interval: float, rate: float) -> Any:  # pragma: no cover - compiled
+    """Of the near points ``cand`` (footprint distance ``cdist``, position ``(lx, ly)`` from the
+    laser in the reference's ``base_link``, ``bearing = arctan2(ly, lx)``), those that moved in
+    (:func:`_moved_in`) and close faster than ``rate`` from their nearest point of ``world``
+    (seen at the reference; this scan's pose ``(x, y, c, s)``) within ``limit`` [m]:
+    ``(count, fastest speed, smallest footprint distance, x, y of that point)``; ``count`` 0
+    when fewer than ``min_points`` moved in or closed. The order of every floating-point
+    operation is the numpy test's (assurance/closing_oracle.py), and so are numpy's tie rules
+    (``argmin``'s first minimum)."""
+    moved, n_moved = _moved_in(lx, ly, bearing, reach, angle_min, increment, turn, laser_yaw,
+                               tolerance, margin)
+    if n_moved < min_points:
+        return 0, 0.0, 0.0, 0.0, 0.0
+    m = world.shape[0]
+    prev = np.empty((m, 2))  # the reference's points in this scan's base_link (memory.relative)
+    for j in range(m):
+        dx, dy = world[j, 0] - x, world[j, 1] - y
+        prev[j, 0] = c * dx + s * dy
+        prev[j, 1] = -s * dx + c * dy
+    finite = bool(np.all(np.isfinite(prev)))
+    near = _around(prev, cand, moved, limit) if finite else np.zeros(0, np.intp)
+    count = 0
+    fastest = -np.inf  # numpy's max of the fast speeds: none is NaN (NaN > rate is False)
+    nearest_i = -1
+    nearest_d = np.inf
+    for i in range(cand.shape[0]):
+        if not moved[i]:
+            continue
+        b = _nearest(cand[i, 0], cand[i, 1], prev, near, limit, finite)
+        fast = False
+        if b >= 0:  # reachable: the nearest reference point is within the limit
+            speed = (_clearance(prev[b, 0], prev[b, 1], x_back, x_front, half_width)
+                     - cdist[i] - error) / interval
+            fast = speed > rate
+            if fast:
+                count += 1
+                fastest = max(fastest, speed)
+        # argmin of where(fast, cdist, inf) over the moved-in points: the first minimum
+        d = cdist[i] if fast else np.inf
+        if nearest_i < 0 or d < nearest_d:
+            nearest_i, nearest_d = i, d
+    if count < min_points:
+        return 0, 0.0, 0.0, 0.0, 0.0
+    return count, fastest, cdist[nearest_i], cand[nearest_i, 0], cand[nearest_i, 1]
+
+
+def prepare(scan: ValidScan, points: FloatArray, at: TrackPose,
+            stamp: float) -> tuple[FloatArray, Reference]:
+    """The finite rows of ``points`` (``(N, 2)`` [m], ``base_link``) and the scan kept as a
+    later reference, placed at ``at`` (one compiled pass: :func:`_prepare`)."""
+    pose = at.pose
+    src = np.ascontiguousarray(points, dtype=np.float64) if points.size else _NO_POINTS
+    pts, world, reach = _prepare(src, np.asarray(scan.ranges, dtype=np.float64),
+                                 float(scan.range_min), float(scan.range_max), float(pose.x),
+                                 float(pose.y), math.cos(pose.yaw), math.sin(pose.yaw))
+    return pts, Reference(stamp, at, world, reach, scan.angle_min, scan.angle_increment)
+
+
+def judge(pts: FloatArray, at: TrackPose, stamp: float, ref: Reference | None,
+          config: ClosingConfig, footprint: Footprint, mount: LaserMount) -> Closing | None:
+    """What of ``pts`` (finite, ``base_link`` [m], at ``at``, time ``stamp`` [s]) closed since
+    the reference scan ``ref``; None when nothing did or there is nothing to compare.
+
+    Two compiled passes (:func:`_near`, :func:`_closing`) around numpy's ``arctan2`` (numpy's
+    own, which may be a vector library's and differ from the C library's in the last bit: the
+    bearing decides the ray, so it is the same function as the numpy test's)."""
+    cfg = config
+    if ref is None or pts.shape[0] == 0 or ref.world.shape[0] == 0:
+        return None
+    fp, pose, base = footprint, at.pose, ref.at.pose
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    cand, cdist, lx, ly = _near(
+        pts, float(cfg.range), float(fp.x_back), float(fp.x_front), float(fp.half_width),
+        float(pose.x), float(pose.y), c, s, float(base.x), float(base.y), math.cos(base.yaw),
+        math.sin(base.yaw), float(mount.x))
+    if cdist.shape[0] == 0:
+        return None
+    error = relative_error(ref.at, at.error, at.chain)
+    interval = stamp - ref.stamp
+    count, speed, distance, bx, by = _closing(
+        cand, cdist, lx, ly, np.arctan2(ly, lx), ref.reach, float(ref.angle_min),
+        float(ref.angle_increment), round(2.0 * math.pi / ref.angle_increment),
+        float(mount.yaw), float(cfg.tolerance + error), int(cfg.ray_margin),
+        int(cfg.min_points), ref.world, float(pose.x), float(pose.y), c, s, float(fp.x_back),
+        float(fp.x_front), float(fp.half_width), float(cfg.max_speed * interval), float(error),
+        float(interval), float(cfg.rate))
+    if count < cfg.min_points:
+        return None
+    return Closing(int(count), float(speed), float(distance), float(math.atan2(by, bx)),
+                   float(interval))
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels for the types they are called with:
+    writable and read-only points and readings (a :class:`ValidScan`'s are read-only)."""
+    points = np.array([[0.5, 0.0], [0.6, 0.1]])
+    ranges = np.array([1.0, np.inf, -np.inf, np.nan])
+    frozen_points = points.copy()
+    frozen_points.setflags(write=False)
+    frozen_ranges = ranges.copy()
+    frozen_ranges.setflags(write=False)
+    for p in (points, frozen_points, _NO_POINTS):
+        for r in (ranges, frozen_ranges):
+            pts, world, reach = _prepare(p, r, 0.1, 10.0, 0.0, 0.0, 1.0, 0.0)
+    cand, cdist, lx, ly = _near(pts, 1.0, -0.2, 0.2, 0.2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,
+                                0.0, 0.0)
+    _closing(cand, cdist, lx, ly, np.arctan2(ly, lx), reach, 0.0, 0.5, 13, 0.0, 0.05, 1, 1,
+             world, 0.0, 0.0, 1.0, 0.0, -0.2, 0.2, 0.2, 0.5, 0.0, 0.2, 0.3)
+
+
+_warm_up()
 
 
 class ClosingMonitor:
@@ -181,7 +472,7 @@ class ClosingMonitor:
         self.footprint = footprint
         self.mount = mount
         self._record = record
-        self._history: deque[_Reference] = deque()
+        self._history: deque[Reference] = deque()
         self._until: float | None = None   # the stop holds up to this receipt time [s]
         self._since: float | None = None   # when the current stop engaged [s]
         self.last: Closing | None = None
@@ -206,18 +497,16 @@ class ClosingMonitor:
         """
         if not self.config.enabled:
             return None
-        pts = points[np.all(np.isfinite(points), axis=1)] if points.size else np.zeros((0, 2))
         pose = at.pose
         if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.yaw)
                 and math.isfinite(stamp)):
             return None
+        pts, kept = prepare(scan, points, at, stamp)
         while self._history and self._history[-1].stamp >= stamp:  # reordered stamps
             self._history.pop()
-        closing = self._judge(pts, at, stamp)
-        self._history.append(_Reference(
-            stamp, at, compose(pose, pts),
-            ray_reach(np.asarray(scan.ranges, dtype=np.float64), scan.range_min, scan.range_max),
-            scan.angle_min, scan.angle_increment))
+        closing = judge(pts, at, stamp, self._reference(stamp), self.config, self.footprint,
+                        self.mount)
+        self._history.append(kept)
         while self._history and self._history[0].stamp < stamp - self.config.max_baseline:
             self._history.popleft()
         self.last = closing
@@ -247,43 +536,10 @@ class ClosingMonitor:
         self._until = self._since = None
         return False
 
-    def _reference(self, stamp: float) -> _Reference | None:
+    def _reference(self, stamp: float) -> Reference | None:
         cfg = self.config
         for ref in reversed(self._history):
             age = stamp - ref.stamp
             if age >= cfg.baseline:
                 return ref if age <= cfg.max_baseline else None
         return None
-
-    def _judge(self, pts: FloatArray, at: TrackPose, stamp: float) -> Closing | None:
-        cfg = self.config
-        ref = self._reference(stamp)
-        if ref is None or pts.shape[0] == 0 or ref.world.shape[0] == 0:
-            return None
-        fp = self.footprint
-        dist = footprint_distance(pts[:, 0], pts[:, 1], fp)
-        near = dist <= cfg.range
-        if not np.any(near):
-            return None
-        error = relative_error(ref.at, at.error, at.chain)
-        candidates, cdist = pts[near], dist[near]
-        in_ref = relative(ref.at.pose, compose(at.pose, candidates))
-        inside = moved_in(in_ref, ref, self.mount, cfg.tolerance + error, cfg.ray_margin)
-        if np.count_nonzero(inside) < cfg.min_points:
-            return None
-        candidates, cdist = candidates[inside], cdist[inside]
-        interval = stamp - ref.stamp
-        previous = relative(at.pose, ref.world)
-        gap = np.hypot(candidates[:, 0, None] - previous[None, :, 0],
-                       candidates[:, 1, None] - previous[None, :, 1])
-        nearest = np.argmin(gap, axis=1)
-        reachable = gap[np.arange(candidates.shape[0]), nearest] <= cfg.max_speed * interval
-        before = footprint_distance(previous[nearest, 0], previous[nearest, 1], fp)
-        speed = (before - cdist - error) / interval
-        fast = reachable & (speed > cfg.rate)
-        count = int(np.count_nonzero(fast))
-        if count < cfg.min_points:
-            return None
-        i = int(np.argmin(np.where(fast, cdist, np.inf)))
-        return Closing(count, float(np.max(speed[fast])), float(cdist[i]),
-                       float(math.atan2(candidates[i, 1], candidates[i, 0])), float(interval))

@@ -1,0 +1,238 @@
+"""The clearance-rate stop's compiled kernels against its numpy test (assurance/closing_oracle.py).
+
+Every result must be equal, float for float (compared as bytes, so a -0.0 for a 0.0 or another
+NaN would fail): the scan kept as a reference (finite points, odometry-frame points, each ray's
+reach), which points moved in, and what closed (points, speed, distance, bearing, interval, which
+go into audit records). Cases are random (fixed seeds) and built to close: a reference scan of a
+random room, and current points of which some come nearer from reference points; with partial
+and wrapping circles, bearings at the wrap, tied distances, empty point sets and references,
+non-finite points and readings, reference points so far out that their coordinates overflow.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import numpy.typing as npt
+import pytest
+
+from kachaka_lidar_control.assurance import closing_oracle as oracle
+from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
+from kachaka_lidar_control.core.values import Command, Pose2D, Scan, ValidScan
+from kachaka_lidar_control.estimation.memory import LaserMount, TrackPose, compose, relative
+from kachaka_lidar_control.estimation.scan import validate_scan
+from kachaka_lidar_control.supervisor import closing
+from kachaka_lidar_control.supervisor.closing import Closing, ClosingConfig, Reference
+
+FloatArray = npt.NDArray[np.float64]
+MOUNT = LaserMount(0.1, math.pi / 2)
+
+
+def _same(a: FloatArray, b: FloatArray) -> bool:
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def _same_closing(a: Closing | None, b: Closing | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return all(float(x).hex() == float(y).hex() and type(x) is type(y)
+               for x, y in zip(dataclasses.astuple(a), dataclasses.astuple(b), strict=True))
+
+
+def _scan(rng: np.random.Generator, n: int, *, full: bool, special: bool) -> ValidScan:
+    """A random room seen by ``n`` rays, on a full circle, a part of one or more than one."""
+    increment = 2.0 * math.pi / n if full else rng.uniform(0.2, 1.5) * 2.0 * math.pi / n
+    angle_min = rng.choice([-math.pi, rng.uniform(-math.pi, math.pi), -0.5 * math.pi])
+    walls = rng.uniform(0.3, 4.0, int(rng.integers(1, 9)))  # a few walls, and noise
+    ranges = walls[np.arange(n) * walls.size // n] + rng.normal(0.0, 0.01, n)
+    if special:
+        pick = rng.random(n)
+        ranges[pick < 0.05] = np.inf
+        ranges[(pick >= 0.05) & (pick < 0.08)] = np.nan
+        ranges[(pick >= 0.08) & (pick < 0.10)] = -np.inf
+        ranges[(pick >= 0.10) & (pick < 0.12)] = 0.01      # too close
+        ranges[(pick >= 0.12) & (pick < 0.14)] = 20.0      # beyond range_max
+        ranges[(pick >= 0.14) & (pick < 0.15)] = -1.0
+        ranges[(pick >= 0.15) & (pick < 0.16)] = 0.0
+    valid = validate_scan(Scan.from_fields(ranges, float(angle_min), increment, 0.05, 10.0))
+    assert isinstance(valid, ValidScan)
+    return valid
+
+
+def _points_of(scan: ValidScan) -> FloatArray:
+    """The scan's readings as base_link points (the finite ones in range)."""
+    r = np.asarray(scan.ranges)
+    angle = scan.angle_min + np.arange(r.size) * scan.angle_increment + MOUNT.yaw
+    keep = np.isfinite(r) & (r >= scan.range_min) & (r <= scan.range_max)
+    return np.column_stack((MOUNT.x + r[keep] * np.cos(angle[keep]),
+                            r[keep] * np.sin(angle[keep])))
+
+
+def _pose(rng: np.random.Generator, scale: float) -> Pose2D:
+    return Pose2D(float(rng.normal(0.0, scale)), float(rng.normal(0.0, scale)),
+                  float(rng.uniform(-math.pi, math.pi) if scale > 0.5 else rng.normal(0, scale)))
+
+
+def _config(rng: np.random.Generator) -> ClosingConfig:
+    return ClosingConfig(
+        range=float(rng.choice([1.0, rng.uniform(0.2, 3.0)])),
+        rate=float(rng.choice([0.3, rng.uniform(0.05, 2.0)])),
+        tolerance=float(rng.choice([0.05, 0.0, rng.uniform(0.0, 0.5)])),
+        ray_margin=int(rng.choice([0, 1, 2, int(rng.integers(0, 11))])),
+        max_speed=float(rng.uniform(0.5, 5.0)),
+        min_points=int(rng.choice([1, 2, 3, int(rng.integers(1, 51))])))
+
+
+def _case(rng: np.random.Generator) -> tuple[FloatArray, TrackPose, float, Reference,
+                                             ClosingConfig, FloatArray]:
+    """Current points, pose, stamp, a reference (by the oracle), a config, the raw points."""
+    kind = rng.integers(0, 8)
+    n = int(rng.choice([400, 360, 37, 1, 2, int(rng.integers(3, 1000))]))
+    ref_scan = _scan(rng, n, full=bool(rng.random() < 0.7), special=bool(rng.random() < 0.5))
+    ref_at = TrackPose(_pose(rng, 0.3 if kind else 3.0), float(rng.uniform(0.0, 0.2)),
+                       int(rng.integers(0, 2)))
+    ref_pts = _points_of(ref_scan)
+    if kind == 1:
+        ref_pts = ref_pts[:0]
+    elif kind == 4:  # tied distances: every reference point twice
+        ref_pts = np.repeat(ref_pts, 2, axis=0)
+    interval = float(rng.uniform(0.05, 0.6))
+    step = Pose2D(float(rng.normal(0.0, 0.05)), float(rng.normal(0.0, 0.05)),
+                  float(rng.normal(0.0, 0.2)))
+    c, s = math.cos(ref_at.pose.yaw), math.sin(ref_at.pose.yaw)
+    at = TrackPose(Pose2D(ref_at.pose.x + c * step.x - s * step.y,
+                          ref_at.pose.y + s * step.x + c * step.y, ref_at.pose.yaw + step.yaw),
+                   ref_at.error + float(rng.uniform(0.0, 0.05)), int(rng.integers(0, 2)))
+    # the reference's points in the current base_link, some of them come nearer
+    ref_world = compose(ref_at.pose, ref_pts)
+    here = relative(at.pose, ref_world)
+    m = here.shape[0]
+    # some points come nearer (along their bearing from the body's centre) by up to 0.6 m
+    norm = np.maximum(np.hypot(here[:, 0], here[:, 1]), 1e-9)
+    toward = np.where(rng.random(m) < rng.uniform(0.0, 0.8), rng.uniform(0.0, 0.6, m), 0.0)
+    pts = here * (1.0 - np.minimum(toward / norm, 0.9))[:, None] + rng.normal(0.0, 0.005,
+                                                                               (m, 2))
+    extra = rng.uniform(-1.5, 1.5, (int(rng.integers(0, 60)), 2))
+    pts = np.concatenate((pts, extra))
+    if kind == 3:
+        pts = pts[:0]
+    if kind == 4 and pts.size:  # tied distances: duplicated points
+        pts = np.concatenate((pts, pts[: pts.shape[0] // 2]))
+    raw = pts.copy()
+    if kind in (5, 6) and raw.size:
+        bad = rng.random(raw.shape) < 0.1
+        raw[bad] = rng.choice([np.nan, np.inf, -np.inf], size=int(bad.sum()))
+    if kind == 7 and raw.size:
+        raw[: raw.shape[0] // 3] = rng.uniform(-1e300, 1e300, (raw.shape[0] // 3, 2))
+    ref = oracle.reference(ref_scan, ref_pts, ref_at, 10.0)
+    if kind == 2 and ref_pts.size:  # a reference point that is not finite in this frame
+        world = ref.world.copy()
+        world[rng.integers(0, world.shape[0])] = [(np.inf, 0.0), (1.7e308, -1.7e308),
+                                                  (np.nan, 1.0)][int(rng.integers(0, 3))]
+        ref = dataclasses.replace(ref, world=world)
+    return oracle.finite_points(raw), at, 10.0 + interval, ref, _config(rng), raw
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_kernels_judge_as_the_numpy_test_on_random_cases(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    closed = judged = 0
+    for _ in range(250):
+        pts, at, stamp, ref, config, _ = _case(rng)
+        with np.errstate(all="ignore"):  # the overflowing cases
+            expected = oracle.judge(pts, at, stamp, ref, config, KACHAKA_FOOTPRINT, MOUNT)
+        got = closing.judge(pts, at, stamp, ref, config, KACHAKA_FOOTPRINT, MOUNT)
+        assert _same_closing(got, expected), (got, expected)
+        closed += expected is not None
+        judged += 1
+    assert closed > judged // 10  # the cases do close, often
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_reference_is_the_numpy_one(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(200):
+        _, at, stamp, _, _, raw = _case(rng)
+        scan = _scan(rng, int(rng.integers(1, 800)), full=bool(rng.random() < 0.5),
+                     special=True)
+        for points in (raw, raw.copy(order="F"), np.zeros((0, 2)), np.zeros(0)):
+            pts, ref = closing.prepare(scan, points, at, stamp)
+            want_pts = oracle.finite_points(points)
+            want = oracle.reference(scan, want_pts, at, stamp)
+            assert _same(pts, want_pts)
+            assert _same(ref.world, want.world)
+            assert _same(ref.reach, want.reach)
+            assert (ref.stamp, ref.at, ref.angle_min, ref.angle_increment) == (
+                want.stamp, want.at, want.angle_min, want.angle_increment)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_moved_in_is_the_numpy_one_at_the_wrap_and_on_partial_circles(seed: int) -> None:
+    rng = np.random.default_rng(200 + seed)
+    for _ in range(300):
+        n = int(rng.choice([1, 2, 5, 400, int(rng.integers(1, 1000))]))
+        scan = _scan(rng, n, full=bool(rng.random() < 0.5), special=bool(rng.random() < 0.5))
+        ref = oracle.reference(scan, np.zeros((0, 2)), TrackPose(Pose2D(0, 0, 0), 0.0, 0), 0.0)
+        k = int(rng.integers(0, 300))
+        # bearings on ray centres, half-way between rays and at the wrap (+-pi), ranges about
+        # the readings'
+        ray = rng.integers(-2, n + 2, k) + rng.choice([0.0, 0.5, -0.5, 1e-12], k)
+        bearing = scan.angle_min + ray * scan.angle_increment + MOUNT.yaw
+        bearing[rng.random(k) < 0.1] = math.pi * rng.choice([-1.0, 1.0])
+        r = rng.uniform(0.0, 4.0, k)
+        local = np.column_stack((MOUNT.x + r * np.cos(bearing), r * np.sin(bearing)))
+        tol, margin = float(rng.uniform(0.0, 0.3)), int(rng.integers(0, 11))
+        want = oracle.moved_in(local, ref, MOUNT, tol, margin)
+        lx, ly = local[:, 0] - MOUNT.x, np.ascontiguousarray(local[:, 1])
+        got, count = closing._moved_in(
+            lx, ly, np.arctan2(ly, lx), ref.reach, ref.angle_min, ref.angle_increment,
+            round(2.0 * math.pi / ref.angle_increment), MOUNT.yaw, tol, margin)
+        assert np.array_equal(got, want)
+        assert count == int(np.count_nonzero(want))
+
+
+def test_a_monitor_on_the_kernels_records_what_one_on_the_numpy_test_records(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A sequence of scans (reordered stamps, gaps longer than max_baseline, non-finite
+    points) through two monitors: the same results and the same audit records."""
+    rng = np.random.default_rng(7)
+    steps = []
+    pose = Pose2D(0.0, 0.0, 0.0)
+    t = 0.0
+    previous = _points_of(_scan(rng, 400, full=True, special=False))
+    for k in range(300):
+        t += float(rng.choice([0.05, 0.1, 0.1, -0.05, 0.7]))
+        command = Command(float(rng.uniform(0.0, 0.3)), float(rng.uniform(-1.0, 1.0)))
+        pose = Pose2D(pose.x + 0.1 * command.linear * math.cos(pose.yaw),
+                      pose.y + 0.1 * command.linear * math.sin(pose.yaw),
+                      pose.yaw + 0.1 * command.angular)
+        scan = _scan(rng, 400, full=True, special=bool(rng.random() < 0.3))
+        pts = _points_of(scan)
+        if k % 3 == 0:  # something approaches: last scan's points, nearer
+            pts = np.concatenate((pts, previous[: 40] * 0.8))
+        if k % 7 == 0 and pts.size:
+            pts[0] = (np.nan, 1.0)
+        previous = pts
+        steps.append((scan, pts, TrackPose(pose, 0.01 * k, k // 50), t, t))
+
+    def run() -> tuple[list[Closing | None], list[tuple[str, float, dict[str, object]]]]:
+        records: list[tuple[str, float, dict[str, object]]] = []
+        monitor = closing.ClosingMonitor(ClosingConfig(), KACHAKA_FOOTPRINT, MOUNT,
+                                         lambda kind, now, **f: records.append((kind, now, f)))
+        out = []
+        for step in steps:
+            out.append(monitor.observe(*step))
+            monitor.engaged(step[4])
+        return out, records
+
+    got, got_records = run()
+    monkeypatch.setattr(closing, "judge", oracle.judge)
+    monkeypatch.setattr(closing, "prepare", lambda scan, points, at, stamp: (
+        oracle.finite_points(points),
+        oracle.reference(scan, oracle.finite_points(points), at, stamp)))
+    want, want_records = run()
+    assert sum(w is not None for w in want) > 10
+    assert all(_same_closing(a, b) for a, b in zip(got, want, strict=True))
+    assert repr(got_records) == repr(want_records)
