@@ -268,9 +268,7 @@ def _moved_in(lx: Any, ly: Any, bearing: Any, reach: Any, angle_min: float, incr
         for offset in range(-margin, margin + 1):
             ray = centre + offset
             if wrap:
-                ray = ray % turn
-                if ray < 0:
-                    ray += turn
+                ray = ray % turn  # numba's % is Python's (and numpy's): the divisor's sign
             if not (ray >= 0 and ray < size and reach[ray] > bound):
                 beyond = False
                 break

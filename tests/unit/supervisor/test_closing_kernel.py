@@ -96,8 +96,8 @@ def _case(rng: np.random.Generator) -> tuple[FloatArray, TrackPose, float, Refer
     ref_pts = _points_of(ref_scan)
     if kind == 1:
         ref_pts = ref_pts[:0]
-    elif kind == 4:  # tied distances: every reference point twice
-        ref_pts = np.repeat(ref_pts, 2, axis=0)
+    elif kind == 4:  # tied distances: every reference point twice, on a lattice
+        ref_pts = np.repeat(np.round(ref_pts * 16.0) / 16.0, 2, axis=0)
     interval = float(rng.uniform(0.05, 0.6))
     step = Pose2D(float(rng.normal(0.0, 0.05)), float(rng.normal(0.0, 0.05)),
                   float(rng.normal(0.0, 0.2)))
@@ -118,8 +118,8 @@ def _case(rng: np.random.Generator) -> tuple[FloatArray, TrackPose, float, Refer
     pts = np.concatenate((pts, extra))
     if kind == 3:
         pts = pts[:0]
-    if kind == 4 and pts.size:  # tied distances: duplicated points
-        pts = np.concatenate((pts, pts[: pts.shape[0] // 2]))
+    if kind == 4 and pts.size:  # tied distances: duplicated points, on the same lattice
+        pts = np.round(np.concatenate((pts, pts[: pts.shape[0] // 2])) * 16.0) / 16.0
     raw = pts.copy()
     if kind in (5, 6) and raw.size:
         bad = rng.random(raw.shape) < 0.1
@@ -191,6 +191,43 @@ def test_moved_in_is_the_numpy_one_at_the_wrap_and_on_partial_circles(seed: int)
             round(2.0 * math.pi / ref.angle_increment), MOUNT.yaw, tol, margin)
         assert np.array_equal(got, want)
         assert count == int(np.count_nonzero(want))
+
+
+@pytest.mark.parametrize("extra", [0.0, 1e-15, -1e-15])
+def test_moved_in_needs_the_rays_to_reach_strictly_beyond(extra: float) -> None:
+    """Points whose range from the laser is exact (on the laser's axes), readings exactly
+    ``tolerance`` beyond them, or one float more or less."""
+    n, r, tol = 400, 1.0, 0.25
+    scan = validate_scan(Scan.from_fields(np.full(n, r + tol + extra), -math.pi,
+                                          2.0 * math.pi / n, 0.05, 10.0))
+    assert isinstance(scan, ValidScan)
+    ref = oracle.reference(scan, np.zeros((0, 2)), TrackPose(Pose2D(0, 0, 0), 0.0, 0), 0.0)
+    local = np.array([[MOUNT.x, r], [MOUNT.x, -r], [MOUNT.x + r, 0.0], [MOUNT.x - r, 0.0]])
+    want = oracle.moved_in(local, ref, MOUNT, tol, 2)
+    lx, ly = local[:, 0] - MOUNT.x, np.ascontiguousarray(local[:, 1])
+    got, _ = closing._moved_in(lx, ly, np.arctan2(ly, lx), ref.reach, ref.angle_min,
+                               ref.angle_increment, n, MOUNT.yaw, tol, 2)
+    assert np.array_equal(got, want)
+    assert bool(np.all(want)) == (extra > 0.0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_nearest_point_is_numpys_first_minimum_among_ties(seed: int) -> None:
+    """Points on a coarse lattice (many exactly equal distances), limits about the distances;
+    both the pruned search over the points of the box around the candidates and the full one."""
+    rng = np.random.default_rng(300 + seed)
+    for _ in range(300):
+        m = int(rng.integers(1, 60))
+        prev = rng.integers(-8, 9, (m, 2)) / 4.0
+        cand = rng.integers(-8, 9, (int(rng.integers(1, 6)), 2)) / 4.0
+        limit = float(rng.choice([0.25, 0.5, 1.0, rng.uniform(0.1, 3.0)]))
+        near = closing._around(prev, cand, np.ones(cand.shape[0], dtype=np.bool_), limit)
+        for x, y in cand:
+            gap = np.hypot(x - prev[:, 0], y - prev[:, 1])
+            j = int(np.argmin(gap))
+            want = j if gap[j] <= limit else -1
+            assert closing._nearest(x, y, prev, near, limit, True) == want
+            assert closing._nearest(x, y, prev, near, limit, False) == want
 
 
 def test_a_monitor_on_the_kernels_records_what_one_on_the_numpy_test_records(
