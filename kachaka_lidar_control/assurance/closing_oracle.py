@@ -6,7 +6,8 @@ independent statement of the same test (docs/safety.md, "The clearance-rate stop
 reference data of a scan (its finite points in the odometry frame, how far each ray vouches for
 free space), which points moved in (every reference ray within the margin reached beyond them),
 and what closed (nearest reference point by a full gap matrix, ``numpy.argmin``'s first
-minimum). ``tests/unit/supervisor/test_closing_kernel.py`` asks both for the same random scans,
+minimum); :func:`judge_scan` answers as ``supervisor.closing.judge`` does.
+``tests/unit/supervisor/test_closing_kernel.py`` asks both for the same random scans,
 poses and references and requires every result to be equal, float for float.
 
 Invariants: nothing here is used by the running robot; pure numpy; units m, s, rad.
@@ -68,6 +69,15 @@ def moved_in(local: FloatArray, ref: Reference, mount: LaserMount, tolerance: fl
         beyond[inside] = ref.reach[ray[inside]] > rng[inside] + tolerance
         out &= beyond
     return out
+
+
+def judge_scan(scan: ValidScan, points: FloatArray, at: TrackPose, stamp: float,
+               ref: Reference | None, config: ClosingConfig, footprint: Footprint,
+               mount: LaserMount) -> tuple[Closing | None, Reference]:
+    """``supervisor.closing.judge``'s answer: what closed since ``ref`` and the scan kept as a
+    reference (``points``: ``(N, 2)`` [m], ``base_link``, non-finite rows ignored)."""
+    pts = finite_points(points)
+    return judge(pts, at, stamp, ref, config, footprint, mount), reference(scan, pts, at, stamp)
 
 
 def judge(pts: FloatArray, at: TrackPose, stamp: float, ref: Reference | None,

@@ -25,11 +25,11 @@ What the test cannot see it cannot report: a mover coming out of the blind rear 
 moved farther than ``max_speed`` times the interval (no correspondence), gives no evidence. It
 only ever stops the robot; it never makes a command faster.
 
-How: the test runs on the command's path, so it is three compiled passes (numba, through
-``estimation.kernel.compiled``, compiled at import): :func:`_prepare` (the finite points, the
-scan kept as a reference), :func:`_near` (the points within range, placed in the reference's
-frame) and :func:`_closing` (moved in, nearest reference point by a search that skips what
-cannot be nearer, speeds), with numpy's ``arctan2`` between the last two. They compute what the
+How: the test runs on the command's path, so it is two compiled passes (numba, through
+``estimation.kernel.compiled``, compiled at import): :func:`_take` (the scan kept as a
+reference, its points within range placed in the reference's frame) and :func:`_closing`
+(moved in, nearest reference point by a search that skips what cannot be nearer, speeds), with
+numpy's ``arctan2`` between them. They compute what the
 vectorised numpy test computes, operation for operation and with numpy's tie rules; that test is
 kept as their oracle (``assurance/closing_oracle.py``; tests/unit/supervisor/
 test_closing_kernel.py requires equal results, float for float, docs/performance.md).
@@ -161,76 +161,6 @@ _SLACK = 1e-6
 (:func:`_around`): more than any rounding of its edges."""
 
 
-@compiled(nogil=False)  # on the command's path: keeps the GIL (docs/performance.md)
-def _prepare(points: Any, ranges: Any, range_min: float, range_max: float, x: float, y: float,
-             c: float, s: float) -> Any:  # pragma: no cover - compiled
-    """The finite rows of ``points``, the same placed at the pose ``(x, y)`` of heading cosine
-    ``c`` and sine ``s`` (``memory.compose``'s arithmetic), and each ray's reach
-    (``memory.ray_reach``'s cases, in its order of precedence)."""
-    n = 0
-    for i in range(points.shape[0]):
-        if math.isfinite(points[i, 0]) and math.isfinite(points[i, 1]):
-            n += 1
-    pts = np.empty((n, 2))
-    world = np.empty((n, 2))
-    k = 0
-    for i in range(points.shape[0]):
-        px, py = points[i, 0], points[i, 1]
-        if math.isfinite(px) and math.isfinite(py):
-            pts[k, 0], pts[k, 1] = px, py
-            world[k, 0] = x + c * px - s * py
-            world[k, 1] = y + s * px + c * py
-            k += 1
-    reach = np.zeros(ranges.size)
-    inf = np.inf
-    for i in range(ranges.size):
-        r = ranges[i]
-        if r == inf:
-            reach[i] = range_max
-        elif r == -inf:
-            reach[i] = range_min
-        elif math.isfinite(r):
-            if r >= range_min and r <= range_max:
-                reach[i] = r
-            elif r > 0.0 and r < range_min:
-                reach[i] = range_min
-    return pts, world, reach
-
-
-@compiled(nogil=False)
-def _near(pts: Any, within: float, x_back: float, x_front: float, half_width: float, x: float,
-          y: float, c: float, s: float, x0: float, y0: float, c0: float, s0: float,
-          laser_x: float) -> Any:  # pragma: no cover - compiled
-    """The points of ``pts`` within ``within`` [m] of the footprint: themselves, their footprint
-    distance, and their position in the reference's ``base_link`` (pose ``(x0, y0)``, heading
-    cosine and sine ``c0``, ``s0``; this scan's pose ``(x, y, c, s)``) relative to the laser's
-    forward offset (``x - laser_x``, ``y``): ``compose``, ``relative`` and ``footprint_distance``
-    of estimation/memory.py and core/geometry.py, operation for operation."""
-    n = pts.shape[0]
-    dist = np.empty(n)
-    k = 0
-    for i in range(n):
-        dist[i] = _clearance(pts[i, 0], pts[i, 1], x_back, x_front, half_width)
-        if dist[i] <= within:
-            k += 1
-    cand = np.empty((k, 2))
-    cdist = np.empty(k)
-    lx = np.empty(k)
-    ly = np.empty(k)
-    j = 0
-    for i in range(n):
-        if dist[i] <= within:
-            px, py = pts[i, 0], pts[i, 1]
-            cand[j, 0], cand[j, 1] = px, py
-            cdist[j] = dist[i]
-            dx = (x + c * px - s * py) - x0
-            dy = (y + s * px + c * py) - y0
-            lx[j] = (c0 * dx + s0 * dy) - laser_x
-            ly[j] = -s0 * dx + c0 * dy
-            j += 1
-    return cand, cdist, lx, ly
-
-
 @compiled(nogil=False)
 def _clearance(x: float, y: float, x_back: float, x_front: float,
                half_width: float) -> float:  # pragma: no cover - compiled
@@ -238,6 +168,76 @@ def _clearance(x: float, y: float, x_back: float, x_front: float,
     dx = x - min(max(x, x_back), x_front)
     dy = y - min(max(y, -half_width), half_width)
     return math.hypot(dx, dy)
+
+
+@compiled(nogil=False)
+def _reach(ranges: Any, range_min: float, range_max: float) -> Any:  # pragma: no cover
+    """``memory.ray_reach``: each reading when valid, ``range_max`` for ``+inf``, ``range_min``
+    for a too-close one (``-inf`` or in ``(0, range_min)``), else 0."""
+    reach = np.zeros(ranges.size)
+    for i in range(ranges.size):
+        r = ranges[i]
+        if r == np.inf:
+            reach[i] = range_max
+        elif r == -np.inf:
+            reach[i] = range_min
+        elif math.isfinite(r):
+            if r >= range_min and r <= range_max:
+                reach[i] = r
+            elif r > 0.0 and r < range_min:
+                reach[i] = range_min
+    return reach
+
+
+@compiled(nogil=False)  # on the command's path: keeps the GIL (docs/performance.md)
+def _take(points: Any, ranges: Any, range_min: float, range_max: float, x: float, y: float,
+          c: float, s: float, judged: bool, within: float, x_back: float, x_front: float,
+          half_width: float, x0: float, y0: float, c0: float, s0: float,
+          laser_x: float) -> Any:  # pragma: no cover - compiled
+    """One pass over a scan: what is kept of it as a reference, and its points near the body.
+
+    Returns ``(world, reach, near)``: the finite rows of ``points`` placed at the pose
+    ``(x, y)`` of heading cosine ``c`` and sine ``s`` (``memory.compose``'s arithmetic); each
+    ray's reach (``memory.ray_reach``'s cases); and when ``judged``, the finite points within
+    ``within`` [m] of the footprint as the rows of ``near`` (``(5, K)``): x, y, footprint
+    distance, and position in the reference's ``base_link`` (pose ``(x0, y0)``, heading cosine
+    and sine ``c0``, ``s0``) relative to the laser (``x - laser_x``, ``y``): ``compose``,
+    ``relative`` and ``footprint_distance`` of estimation/memory.py and core/geometry.py,
+    operation for operation (``K`` 0 when not ``judged``).
+    """
+    m = points.shape[0]
+    finite = np.empty(m, dtype=np.bool_)
+    n = 0
+    for i in range(m):
+        finite[i] = math.isfinite(points[i, 0]) and math.isfinite(points[i, 1])
+        n += finite[i]
+    world = np.empty((n, 2))
+    dist = np.empty(m)
+    k = 0
+    j = 0
+    for i in range(m):
+        if not finite[i]:
+            continue
+        px, py = points[i, 0], points[i, 1]
+        world[j, 0] = x + c * px - s * py
+        world[j, 1] = y + s * px + c * py
+        j += 1
+        if judged:
+            dist[i] = _clearance(px, py, x_back, x_front, half_width)
+            k += dist[i] <= within
+    reach = _reach(ranges, range_min, range_max)
+    near = np.empty((5, k))
+    j = 0
+    for i in range(m if k else 0):
+        if finite[i] and dist[i] <= within:
+            px, py = points[i, 0], points[i, 1]
+            dx = (x + c * px - s * py) - x0
+            dy = (y + s * px + c * py) - y0
+            near[0, j], near[1, j], near[2, j] = px, py, dist[i]
+            near[3, j] = (c0 * dx + s0 * dy) - laser_x
+            near[4, j] = -s0 * dx + c0 * dy
+            j += 1
+    return world, reach, near
 
 
 @compiled(nogil=False)
@@ -312,17 +312,19 @@ def _nearest(x: float, y: float, prev: Any, near: Any, limit: float,
 
 
 @compiled(nogil=False)
-def _around(prev: Any, cand: Any, moved: Any, limit: float) -> Any:  # pragma: no cover
+def _around(prev: Any, cand_x: Any, cand_y: Any, moved: Any,
+            limit: float) -> Any:  # pragma: no cover - compiled
     """The indices (increasing) of the points of ``prev`` (finite) inside the bounding box of
-    the moved-in points of ``cand`` grown by ``limit`` plus :data:`_SLACK`: any other point has
-    a leg longer than ``limit`` to every one of them (the candidates are near the body, a few
-    metres: the rounding of the box's edges, below 1e-14 m, is far less than the slack)."""
+    the moved-in points ``(cand_x, cand_y)`` grown by ``limit`` plus :data:`_SLACK`: any other
+    point has a leg longer than ``limit`` to every one of them (the candidates are near the
+    body, a few metres: the rounding of the box's edges, below 1e-14 m, is far less than the
+    slack)."""
     x_lo = y_lo = np.inf
     x_hi = y_hi = -np.inf
-    for i in range(cand.shape[0]):
+    for i in range(cand_x.size):
         if moved[i]:
-            x_lo, x_hi = min(x_lo, cand[i, 0]), max(x_hi, cand[i, 0])
-            y_lo, y_hi = min(y_lo, cand[i, 1]), max(y_hi, cand[i, 1])
+            x_lo, x_hi = min(x_lo, cand_x[i]), max(x_hi, cand_x[i])
+            y_lo, y_hi = min(y_lo, cand_y[i]), max(y_hi, cand_y[i])
     grow = limit + _SLACK
     x_lo, x_hi, y_lo, y_hi = x_lo - grow, x_hi + grow, y_lo - grow, y_hi + grow
     out = np.empty(prev.shape[0], dtype=np.intp)
@@ -336,21 +338,23 @@ def _around(prev: Any, cand: Any, moved: Any, limit: float) -> Any:  # pragma: n
 
 
 @compiled(nogil=False)
-def _closing(cand: Any, cdist: Any, lx: Any, ly: Any, bearing: Any, reach: Any,
-             angle_min: float, increment: float, turn: int, laser_yaw: float, tolerance: float,
-             margin: int, min_points: int, world: Any, x: float, y: float, c: float, s: float,
-             x_back: float, x_front: float, half_width: float, limit: float, error: float,
-             interval: float, rate: float) -> Any:  # pragma: no cover - compiled
-    """Of the near points ``cand`` (footprint distance ``cdist``, position ``(lx, ly)`` from the
-    laser in the reference's ``base_link``, ``bearing = arctan2(ly, lx)``), those that moved in
+def _closing(near: Any, bearing: Any, reach: Any, angle_min: float, increment: float,
+             turn: int, laser_yaw: float, tolerance: float, margin: int, min_points: int,
+             world: Any, x: float, y: float, c: float, s: float, x_back: float, x_front: float,
+             half_width: float, limit: float, error: float, interval: float,
+             rate: float) -> Any:  # pragma: no cover - compiled
+    """Of the near points (``near``'s rows, :func:`_take`: x, y, footprint distance ``cdist``,
+    position ``(lx, ly)`` from the laser in the reference's ``base_link``; ``bearing =
+    arctan2(ly, lx)``), those that moved in
     (:func:`_moved_in`) and close faster than ``rate`` from their nearest point of ``world``
     (seen at the reference; this scan's pose ``(x, y, c, s)``) within ``limit`` [m]:
     ``(count, fastest speed, smallest footprint distance, x, y of that point)``; ``count`` 0
     when fewer than ``min_points`` moved in or closed. The order of every floating-point
     operation is the numpy test's (assurance/closing_oracle.py), and so are numpy's tie rules
     (``argmin``'s first minimum)."""
-    moved, n_moved = _moved_in(lx, ly, bearing, reach, angle_min, increment, turn, laser_yaw,
-                               tolerance, margin)
+    cand_x, cand_y, cdist = near[0], near[1], near[2]
+    moved, n_moved = _moved_in(near[3], near[4], bearing, reach, angle_min, increment, turn,
+                               laser_yaw, tolerance, margin)
     if n_moved < min_points:
         return 0, 0.0, 0.0, 0.0, 0.0
     m = world.shape[0]
@@ -360,15 +364,15 @@ def _closing(cand: Any, cdist: Any, lx: Any, ly: Any, bearing: Any, reach: Any,
         prev[j, 0] = c * dx + s * dy
         prev[j, 1] = -s * dx + c * dy
     finite = bool(np.all(np.isfinite(prev)))
-    near = _around(prev, cand, moved, limit) if finite else np.zeros(0, np.intp)
+    around = _around(prev, cand_x, cand_y, moved, limit) if finite else np.zeros(0, np.intp)
     count = 0
     fastest = -np.inf  # numpy's max of the fast speeds: none is NaN (NaN > rate is False)
     nearest_i = -1
     nearest_d = np.inf
-    for i in range(cand.shape[0]):
+    for i in range(cdist.size):
         if not moved[i]:
             continue
-        b = _nearest(cand[i, 0], cand[i, 1], prev, near, limit, finite)
+        b = _nearest(cand_x[i], cand_y[i], prev, around, limit, finite)
         fast = False
         if b >= 0:  # reachable: the nearest reference point is within the limit
             speed = (_clearance(prev[b, 0], prev[b, 1], x_back, x_front, half_width)
@@ -383,53 +387,59 @@ def _closing(cand: Any, cdist: Any, lx: Any, ly: Any, bearing: Any, reach: Any,
             nearest_i, nearest_d = i, d
     if count < min_points:
         return 0, 0.0, 0.0, 0.0, 0.0
-    return count, fastest, cdist[nearest_i], cand[nearest_i, 0], cand[nearest_i, 1]
+    return count, fastest, cdist[nearest_i], cand_x[nearest_i], cand_y[nearest_i]
 
 
-def prepare(scan: ValidScan, points: FloatArray, at: TrackPose,
-            stamp: float) -> tuple[FloatArray, Reference]:
-    """The finite rows of ``points`` (``(N, 2)`` [m], ``base_link``) and the scan kept as a
-    later reference, placed at ``at`` (one compiled pass: :func:`_prepare`)."""
-    pose = at.pose
-    src = np.ascontiguousarray(points, dtype=np.float64) if points.size else _NO_POINTS
-    pts, world, reach = _prepare(src, np.asarray(scan.ranges, dtype=np.float64),
-                                 float(scan.range_min), float(scan.range_max), float(pose.x),
-                                 float(pose.y), math.cos(pose.yaw), math.sin(pose.yaw))
-    return pts, Reference(stamp, at, world, reach, scan.angle_min, scan.angle_increment)
+def judge(scan: ValidScan, points: FloatArray, at: TrackPose, stamp: float,
+          ref: Reference | None, config: ClosingConfig, footprint: Footprint,
+          mount: LaserMount) -> tuple[Closing | None, Reference]:
+    """Judge a scan against its reference; return what closed and the scan kept as a reference.
 
+    Args:
+        scan: the validated scan.
+        points: its obstacle points in ``base_link`` [m] (``(N, 2)``; non-finite rows are
+            ignored).
+        at: the motion track's pose at ``stamp`` (finite).
+        stamp: the scan's time [s] (finite).
+        ref: the reference scan, or None (then nothing is judged).
+        config: the stop's parameters.
+        footprint: the body's rectangle.
+        mount: the laser's pose in ``base_link``.
 
-def judge(pts: FloatArray, at: TrackPose, stamp: float, ref: Reference | None,
-          config: ClosingConfig, footprint: Footprint, mount: LaserMount) -> Closing | None:
-    """What of ``pts`` (finite, ``base_link`` [m], at ``at``, time ``stamp`` [s]) closed since
-    the reference scan ``ref``; None when nothing did or there is nothing to compare.
+    Returns:
+        ``(closing, kept)``: what closed since ``ref`` (None when nothing did, or there was
+        nothing to compare), and this scan's :class:`Reference`.
 
-    Two compiled passes (:func:`_near`, :func:`_closing`) around numpy's ``arctan2`` (numpy's
+    Two compiled passes (:func:`_take`, :func:`_closing`) around numpy's ``arctan2`` (numpy's
     own, which may be a vector library's and differ from the C library's in the last bit: the
-    bearing decides the ray, so it is the same function as the numpy test's)."""
-    cfg = config
-    if ref is None or pts.shape[0] == 0 or ref.world.shape[0] == 0:
-        return None
-    fp, pose, base = footprint, at.pose, ref.at.pose
+    bearing decides the ray, so it is the same function as the numpy test's).
+    """
+    cfg, fp, pose = config, footprint, at.pose
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-    cand, cdist, lx, ly = _near(
-        pts, float(cfg.range), float(fp.x_back), float(fp.x_front), float(fp.half_width),
-        float(pose.x), float(pose.y), c, s, float(base.x), float(base.y), math.cos(base.yaw),
-        math.sin(base.yaw), float(mount.x))
-    if cdist.shape[0] == 0:
-        return None
+    base = ref.at.pose if ref is not None else pose
+    judged = ref is not None and ref.world.shape[0] > 0
+    src = np.ascontiguousarray(points, dtype=np.float64) if points.size else _NO_POINTS
+    world, reach, near = _take(
+        src, np.asarray(scan.ranges, dtype=np.float64), float(scan.range_min),
+        float(scan.range_max), float(pose.x), float(pose.y), c, s, judged, float(cfg.range),
+        float(fp.x_back), float(fp.x_front), float(fp.half_width), float(base.x),
+        float(base.y), math.cos(base.yaw), math.sin(base.yaw), float(mount.x))
+    kept = Reference(stamp, at, world, reach, scan.angle_min, scan.angle_increment)
+    if ref is None or near.shape[1] == 0:
+        return None, kept
     error = relative_error(ref.at, at.error, at.chain)
     interval = stamp - ref.stamp
     count, speed, distance, bx, by = _closing(
-        cand, cdist, lx, ly, np.arctan2(ly, lx), ref.reach, float(ref.angle_min),
+        near, np.arctan2(near[4], near[3]), ref.reach, float(ref.angle_min),
         float(ref.angle_increment), round(2.0 * math.pi / ref.angle_increment),
         float(mount.yaw), float(cfg.tolerance + error), int(cfg.ray_margin),
         int(cfg.min_points), ref.world, float(pose.x), float(pose.y), c, s, float(fp.x_back),
         float(fp.x_front), float(fp.half_width), float(cfg.max_speed * interval), float(error),
         float(interval), float(cfg.rate))
     if count < cfg.min_points:
-        return None
+        return None, kept
     return Closing(int(count), float(speed), float(distance), float(math.atan2(by, bx)),
-                   float(interval))
+                   float(interval)), kept
 
 
 def _warm_up() -> None:
@@ -443,11 +453,10 @@ def _warm_up() -> None:
     frozen_ranges.setflags(write=False)
     for p in (points, frozen_points, _NO_POINTS):
         for r in (ranges, frozen_ranges):
-            pts, world, reach = _prepare(p, r, 0.1, 10.0, 0.0, 0.0, 1.0, 0.0)
-    cand, cdist, lx, ly = _near(pts, 1.0, -0.2, 0.2, 0.2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,
-                                0.0, 0.0)
-    _closing(cand, cdist, lx, ly, np.arctan2(ly, lx), reach, 0.0, 0.5, 13, 0.0, 0.05, 1, 1,
-             world, 0.0, 0.0, 1.0, 0.0, -0.2, 0.2, 0.2, 0.5, 0.0, 0.2, 0.3)
+            world, reach, near = _take(p, r, 0.1, 10.0, 0.0, 0.0, 1.0, 0.0, True, 1.0, -0.2,
+                                       0.2, 0.2, 0.0, 0.0, 1.0, 0.0, 0.0)
+    _closing(near, np.arctan2(near[4], near[3]), reach, 0.0, 0.5, 13, 0.0, 0.05, 1, 1, world,
+             0.0, 0.0, 1.0, 0.0, -0.2, 0.2, 0.2, 0.5, 0.0, 0.2, 0.3)
 
 
 _warm_up()
@@ -499,11 +508,10 @@ class ClosingMonitor:
         if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.yaw)
                 and math.isfinite(stamp)):
             return None
-        pts, kept = prepare(scan, points, at, stamp)
         while self._history and self._history[-1].stamp >= stamp:  # reordered stamps
             self._history.pop()
-        closing = judge(pts, at, stamp, self._reference(stamp), self.config, self.footprint,
-                        self.mount)
+        closing, kept = judge(scan, points, at, stamp, self._reference(stamp), self.config,
+                              self.footprint, self.mount)
         self._history.append(kept)
         while self._history and self._history[0].stamp < stamp - self.config.max_baseline:
             self._history.popleft()

@@ -85,9 +85,10 @@ def _config(rng: np.random.Generator) -> ClosingConfig:
         min_points=int(rng.choice([1, 2, 3, int(rng.integers(1, 51))])))
 
 
-def _case(rng: np.random.Generator) -> tuple[FloatArray, TrackPose, float, Reference,
-                                             ClosingConfig, FloatArray]:
-    """Current points, pose, stamp, a reference (by the oracle), a config, the raw points."""
+def _case(rng: np.random.Generator) -> tuple[TrackPose, float, Reference, ClosingConfig,
+                                             FloatArray]:
+    """Pose, stamp, a reference (by the oracle), a config, the current points (some of them
+    not finite)."""
     kind = rng.integers(0, 8)
     n = int(rng.choice([400, 360, 37, 1, 2, int(rng.integers(3, 1000))]))
     ref_scan = _scan(rng, n, full=bool(rng.random() < 0.7), special=bool(rng.random() < 0.5))
@@ -132,7 +133,7 @@ def _case(rng: np.random.Generator) -> tuple[FloatArray, TrackPose, float, Refer
         world[rng.integers(0, world.shape[0])] = [(np.inf, 0.0), (1.7e308, -1.7e308),
                                                   (np.nan, 1.0)][int(rng.integers(0, 3))]
         ref = dataclasses.replace(ref, world=world)
-    return oracle.finite_points(raw), at, 10.0 + interval, ref, _config(rng), raw
+    return at, 10.0 + interval, ref, _config(rng), raw
 
 
 @pytest.mark.parametrize("seed", range(8))
@@ -140,32 +141,45 @@ def test_the_kernels_judge_as_the_numpy_test_on_random_cases(seed: int) -> None:
     rng = np.random.default_rng(seed)
     closed = judged = 0
     for _ in range(250):
-        pts, at, stamp, ref, config, _ = _case(rng)
+        at, stamp, ref, config, raw = _case(rng)
+        scan = _scan(rng, int(rng.integers(1, 800)), full=bool(rng.random() < 0.5),
+                     special=bool(rng.random() < 0.5))
         with np.errstate(all="ignore"):  # the overflowing cases
-            expected = oracle.judge(pts, at, stamp, ref, config, KACHAKA_FOOTPRINT, MOUNT)
-        got = closing.judge(pts, at, stamp, ref, config, KACHAKA_FOOTPRINT, MOUNT)
+            expected, want = oracle.judge_scan(scan, raw, at, stamp, ref, config,
+                                               KACHAKA_FOOTPRINT, MOUNT)
+        got, kept = closing.judge(scan, raw, at, stamp, ref, config, KACHAKA_FOOTPRINT, MOUNT)
         assert _same_closing(got, expected), (got, expected)
+        _assert_same_reference(kept, want)
         closed += expected is not None
         judged += 1
     assert closed > judged // 10  # the cases do close, often
 
 
+def _assert_same_reference(got: Reference, want: Reference) -> None:
+    assert _same(got.world, want.world)
+    assert _same(got.reach, want.reach)
+    assert (got.stamp, got.at, got.angle_min, got.angle_increment) == (
+        want.stamp, want.at, want.angle_min, want.angle_increment)
+
+
 @pytest.mark.parametrize("seed", range(4))
-def test_the_reference_is_the_numpy_one(seed: int) -> None:
+def test_the_scan_kept_as_reference_is_the_numpy_one(seed: int) -> None:
+    """Whatever the points' layout, with a reference or without, with an empty one."""
     rng = np.random.default_rng(100 + seed)
     for _ in range(200):
-        _, at, stamp, _, _, raw = _case(rng)
+        at, stamp, ref, config, raw = _case(rng)
         scan = _scan(rng, int(rng.integers(1, 800)), full=bool(rng.random() < 0.5),
                      special=True)
-        for points in (raw, raw.copy(order="F"), np.zeros((0, 2)), np.zeros(0)):
-            pts, ref = closing.prepare(scan, points, at, stamp)
-            want_pts = oracle.finite_points(points)
-            want = oracle.reference(scan, want_pts, at, stamp)
-            assert _same(pts, want_pts)
-            assert _same(ref.world, want.world)
-            assert _same(ref.reach, want.reach)
-            assert (ref.stamp, ref.at, ref.angle_min, ref.angle_increment) == (
-                want.stamp, want.at, want.angle_min, want.angle_increment)
+        empty = dataclasses.replace(ref, world=np.zeros((0, 2)))
+        for points in (raw, raw.copy(order="F"), raw[::2], np.zeros((0, 2)), np.zeros(0)):
+            for reference in (ref, None, empty):
+                with np.errstate(all="ignore"):
+                    expected, want = oracle.judge_scan(scan, points, at, stamp, reference,
+                                                       config, KACHAKA_FOOTPRINT, MOUNT)
+                got, kept = closing.judge(scan, points, at, stamp, reference, config,
+                                          KACHAKA_FOOTPRINT, MOUNT)
+                assert _same_closing(got, expected)
+                _assert_same_reference(kept, want)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -221,7 +235,8 @@ def test_the_nearest_point_is_numpys_first_minimum_among_ties(seed: int) -> None
         prev = rng.integers(-8, 9, (m, 2)) / 4.0
         cand = rng.integers(-8, 9, (int(rng.integers(1, 6)), 2)) / 4.0
         limit = float(rng.choice([0.25, 0.5, 1.0, rng.uniform(0.1, 3.0)]))
-        near = closing._around(prev, cand, np.ones(cand.shape[0], dtype=np.bool_), limit)
+        near = closing._around(prev, cand[:, 0].copy(), cand[:, 1].copy(),
+                               np.ones(cand.shape[0], dtype=np.bool_), limit)
         for x, y in cand:
             gap = np.hypot(x - prev[:, 0], y - prev[:, 1])
             j = int(np.argmin(gap))
@@ -265,10 +280,7 @@ def test_a_monitor_on_the_kernels_records_what_one_on_the_numpy_test_records(
         return out, records
 
     got, got_records = run()
-    monkeypatch.setattr(closing, "judge", oracle.judge)
-    monkeypatch.setattr(closing, "prepare", lambda scan, points, at, stamp: (
-        oracle.finite_points(points),
-        oracle.reference(scan, oracle.finite_points(points), at, stamp)))
+    monkeypatch.setattr(closing, "judge", oracle.judge_scan)
     want, want_records = run()
     assert sum(w is not None for w in want) > 10
     assert all(_same_closing(a, b) for a, b in zip(got, want, strict=True))
