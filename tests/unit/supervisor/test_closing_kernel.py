@@ -152,6 +152,19 @@ def test_the_kernels_judge_as_the_numpy_test_on_random_cases(seed: int) -> None:
         _assert_same_reference(kept, want)
         closed += expected is not None
         judged += 1
+        if expected is not None:  # again at the edges: rate = the fastest, range = the nearest
+            edges = []
+            if 0.05 <= expected.speed <= 2.0:
+                edges.append(dataclasses.replace(config, rate=expected.speed))
+            if 0.1 <= expected.distance <= 3.0:
+                edges.append(dataclasses.replace(config, range=expected.distance))
+            for edge in edges:
+                with np.errstate(all="ignore"):
+                    want_edge, _ = oracle.judge_scan(scan, raw, at, stamp, ref, edge,
+                                                     KACHAKA_FOOTPRINT, MOUNT)
+                got_edge, _ = closing.judge(scan, raw, at, stamp, ref, edge, KACHAKA_FOOTPRINT,
+                                            MOUNT)
+                assert _same_closing(got_edge, want_edge), (got_edge, want_edge)
     assert closed > judged // 10  # the cases do close, often
 
 
