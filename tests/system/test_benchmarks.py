@@ -68,6 +68,17 @@ def test_bench_tick_cost_times_every_stage(tmp_path: Path) -> None:
     assert row["cpu"]["total"]["n"] == 60
 
 
+def test_bench_closing_times_the_stop_per_scene(tmp_path: Path) -> None:
+    out = _run_benchmark("benchmarks.bench_closing", "--scans", "40", "--warmup", "10",
+                         "--json", str(tmp_path / "closing.json"))
+    result = _json(tmp_path / "closing.json")
+    assert result["observe"]["cpu"]["n"] == 40
+    assert result["observe A"]["cpu"]["n"] == result["observe B"]["cpu"]["n"] == 20
+    assert result["observe"]["cpu"]["p50"] > 0.0
+    assert result["closed"] == 0  # the scenes are static: nothing closes
+    assert "observe B" in out
+
+
 def test_bench_tick_cost_forced_solver_failure_stays_within_limits(tmp_path: Path) -> None:
     _run_benchmark("benchmarks.bench_tick_cost", "--planners", "reactive", "--rays", "400",
                    "--scans", "40", "--filters", "velocity-fallback",
