@@ -29,10 +29,10 @@ How: the test runs on the command's path, so it is two compiled passes (numba, t
 ``estimation.kernel.compiled``, compiled at import): :func:`_take` (the scan kept as a
 reference, its points within range placed in the reference's frame) and :func:`_closing`
 (moved in, nearest reference point by a search that skips what cannot be nearer, speeds), with
-numpy's ``arctan2`` between them. They compute what the
-vectorised numpy test computes, operation for operation and with numpy's tie rules; that test is
-kept as their oracle (``assurance/closing_oracle.py``; tests/unit/supervisor/
-test_closing_kernel.py requires equal results, float for float, docs/performance.md).
+numpy's ``arctan2`` between them (:func:`judge`). They compute what the vectorised numpy test
+computes, operation for operation and with numpy's tie rules; that test is kept as their oracle
+(``assurance/closing_oracle.py``; ``tests/unit/supervisor/test_closing_kernel.py`` requires equal
+results, float for float; docs/performance.md, "The clearance-rate stop").
 
 Invariants: no clock (every time is an argument [s]), no random numbers, no fast-math; a
 non-finite point or pose never enters the history; an exception inside the test is the caller's
@@ -135,7 +135,7 @@ class Closing:
 
 @dataclass(frozen=True)
 class Reference:
-    """A scan kept as a later reference (built by :func:`prepare`).
+    """A scan kept as a later reference (built by :func:`judge`).
 
     Attributes:
         stamp: its time [s].
