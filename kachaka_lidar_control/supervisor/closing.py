@@ -25,7 +25,16 @@ What the test cannot see it cannot report: a mover coming out of the blind rear 
 moved farther than ``max_speed`` times the interval (no correspondence), gives no evidence. It
 only ever stops the robot; it never makes a command faster.
 
-Invariants: pure numpy, no clock (every time is an argument [s]), no random numbers; a
+How: the test runs on the command's path, so it is two compiled passes (numba, through
+``estimation.kernel.compiled``, compiled at import): :func:`_take` (the scan kept as a
+reference, its points within range placed in the reference's frame) and :func:`_closing`
+(moved in, nearest reference point by a search that skips what cannot be nearer, speeds), with
+numpy's ``arctan2`` between them (:func:`judge`). They compute what the vectorised numpy test
+computes, operation for operation and with numpy's tie rules; that test is kept as their oracle
+(``assurance/closing_oracle.py``; ``tests/unit/supervisor/test_closing_kernel.py`` requires equal
+results, float for float; docs/performance.md, "The clearance-rate stop").
+
+Invariants: no clock (every time is an argument [s]), no random numbers, no fast-math; a
 non-finite point or pose never enters the history; an exception inside the test is the caller's
 to treat (the supervisor engages the stop, fail closed). Units: m, s, rad, m/s.
 """
@@ -42,19 +51,11 @@ import numpy as np
 import numpy.typing as npt
 
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
-from kachaka_lidar_control.core.geometry import footprint_distance
 from kachaka_lidar_control.core.values import Footprint, ValidScan
-from kachaka_lidar_control.estimation.memory import (
-    LaserMount,
-    TrackPose,
-    compose,
-    ray_reach,
-    relative,
-    relative_error,
-)
+from kachaka_lidar_control.estimation.kernel import compiled
+from kachaka_lidar_control.estimation.memory import LaserMount, TrackPose, relative_error
 
 FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 
 STOP_REASON = "obstacle closing"
 """The reason of the filter intervention while the stop is engaged (audited)."""
@@ -133,35 +134,332 @@ class Closing:
 
 
 @dataclass(frozen=True)
-class _Reference:
+class Reference:
+    """A scan kept as a later reference (built by :func:`judge`).
+
+    Attributes:
+        stamp: its time [s].
+        at: the motion track's pose at ``stamp``.
+        world: its finite obstacle points in the odometry frame [m] (``(M, 2)``).
+        reach: how far each of its rays vouches for free space [m] (``(R,)``, REP 117).
+        angle_min: its first ray's angle in the laser frame [rad].
+        angle_increment: the angle between its rays [rad].
+    """
+
     stamp: float
     at: TrackPose
-    world: FloatArray       # the scan's obstacle points, odometry frame [m]
-    reach: FloatArray       # how far each ray vouches for free space [m]
+    world: FloatArray
+    reach: FloatArray
     angle_min: float
     angle_increment: float
 
 
-def moved_in(local: FloatArray, ref: _Reference, mount: LaserMount, tolerance: float,
-             margin: int) -> BoolArray:
-    """Whether every ray of ``ref`` within ``margin`` rays of each point's bearing reached more
-    than ``tolerance`` [m] beyond it (``local``: the points in the reference's ``base_link``)."""
-    lx, ly = local[:, 0] - mount.x, local[:, 1]
-    rng = np.hypot(lx, ly)
-    size = ref.reach.size
-    turn = round(2.0 * math.pi / ref.angle_increment)
-    angle = np.mod(np.arctan2(ly, lx) - mount.yaw - ref.angle_min, 2.0 * math.pi)
-    centre = np.rint(angle / ref.angle_increment).astype(np.intp)
-    out = np.ones(local.shape[0], dtype=bool)
-    for offset in range(-margin, margin + 1):
-        ray = centre + offset
-        if turn >= size:  # a full circle wraps around; a partial scan does not
-            ray = np.mod(ray, turn)
-        inside = (ray >= 0) & (ray < size)
-        beyond = np.zeros(local.shape[0], dtype=bool)
-        beyond[inside] = ref.reach[ray[inside]] > rng[inside] + tolerance
-        out &= beyond
-    return out
+_NO_POINTS = np.zeros((0, 2))
+_NO_POINTS.setflags(write=False)
+_SLACK = 1e-6
+"""[m] added to the box that bounds the reference points a moved-in point may come from
+(:func:`_around`): more than any rounding of its edges."""
+
+
+@compiled(nogil=False)
+def _clearance(x: float, y: float, x_back: float, x_front: float,
+               half_width: float) -> float:  # pragma: no cover - compiled
+    """``core.geometry.footprint_distance`` of one point, operation for operation."""
+    dx = x - min(max(x, x_back), x_front)
+    dy = y - min(max(y, -half_width), half_width)
+    return math.hypot(dx, dy)
+
+
+@compiled(nogil=False)
+def _reach(ranges: Any, range_min: float, range_max: float) -> Any:  # pragma: no cover
+    """``memory.ray_reach``: each reading when valid, ``range_max`` for ``+inf``, ``range_min``
+    for a too-close one (``-inf`` or in ``(0, range_min)``), else 0."""
+    reach = np.zeros(ranges.size)
+    for i in range(ranges.size):
+        r = ranges[i]
+        if r == np.inf:
+            reach[i] = range_max
+        elif r == -np.inf:
+            reach[i] = range_min
+        elif math.isfinite(r):
+            if r >= range_min and r <= range_max:
+                reach[i] = r
+            elif r > 0.0 and r < range_min:
+                reach[i] = range_min
+    return reach
+
+
+@compiled(nogil=False)  # on the command's path: keeps the GIL (docs/performance.md)
+def _take(points: Any, ranges: Any, range_min: float, range_max: float, x: float, y: float,
+          c: float, s: float, judged: bool, within: float, x_back: float, x_front: float,
+          half_width: float, x0: float, y0: float, c0: float, s0: float,
+          laser_x: float) -> Any:  # pragma: no cover - compiled
+    """One pass over a scan: what is kept of it as a reference, and its points near the body.
+
+    Returns ``(world, reach, near)``: the finite rows of ``points`` placed at the pose
+    ``(x, y)`` of heading cosine ``c`` and sine ``s`` (``memory.compose``'s arithmetic); each
+    ray's reach (``memory.ray_reach``'s cases); and when ``judged``, the finite points within
+    ``within`` [m] of the footprint as the rows of ``near`` (``(5, K)``): x, y, footprint
+    distance, and position in the reference's ``base_link`` (pose ``(x0, y0)``, heading cosine
+    and sine ``c0``, ``s0``) relative to the laser (``x - laser_x``, ``y``): ``compose``,
+    ``relative`` and ``footprint_distance`` of estimation/memory.py and core/geometry.py,
+    operation for operation (``K`` 0 when not ``judged``).
+    """
+    m = points.shape[0]
+    finite = np.empty(m, dtype=np.bool_)
+    n = 0
+    for i in range(m):
+        finite[i] = math.isfinite(points[i, 0]) and math.isfinite(points[i, 1])
+        n += finite[i]
+    world = np.empty((n, 2))
+    dist = np.empty(m)
+    k = 0
+    j = 0
+    for i in range(m):
+        if not finite[i]:
+            continue
+        px, py = points[i, 0], points[i, 1]
+        world[j, 0] = x + c * px - s * py
+        world[j, 1] = y + s * px + c * py
+        j += 1
+        if judged:
+            dist[i] = _clearance(px, py, x_back, x_front, half_width)
+            k += dist[i] <= within
+    reach = _reach(ranges, range_min, range_max)
+    near = np.empty((5, k))
+    j = 0
+    for i in range(m if k else 0):
+        if finite[i] and dist[i] <= within:
+            px, py = points[i, 0], points[i, 1]
+            dx = (x + c * px - s * py) - x0
+            dy = (y + s * px + c * py) - y0
+            near[0, j], near[1, j], near[2, j] = px, py, dist[i]
+            near[3, j] = (c0 * dx + s0 * dy) - laser_x
+            near[4, j] = -s0 * dx + c0 * dy
+            j += 1
+    return world, reach, near
+
+
+@compiled(nogil=False)
+def _moved_in(lx: Any, ly: Any, bearing: Any, reach: Any, angle_min: float, increment: float,
+              turn: int, laser_yaw: float, tolerance: float,
+              margin: int) -> Any:  # pragma: no cover - compiled
+    """Whether every ray of ``reach`` within ``margin`` rays of each point's bearing reached
+    more than ``tolerance`` [m] beyond it (the point at ``(lx, ly)`` from the laser in the
+    reference's ``base_link``, ``bearing = arctan2(ly, lx)``), and how many did."""
+    k = lx.size
+    size = reach.size
+    wrap = turn >= size  # a full circle wraps around; a partial scan does not
+    two_pi = 2.0 * math.pi
+    moved = np.zeros(k, dtype=np.bool_)
+    n_moved = 0
+    for i in range(k):
+        a = bearing[i] - laser_yaw - angle_min
+        if not math.isfinite(a):  # then the range is NaN or inf too: nothing reaches beyond it
+            continue
+        angle = np.fmod(a, two_pi)  # numpy's mod: fmod (exact), then the divisor's sign
+        if angle < 0.0:
+            angle += two_pi
+        elif angle == 0.0:
+            angle = 0.0
+        centre = int(np.rint(angle / increment))  # rint: half to even, as numpy's
+        bound = math.hypot(lx[i], ly[i]) + tolerance
+        beyond = True
+        for offset in range(-margin, margin + 1):
+            ray = centre + offset
+            if wrap:
+                ray = ray % turn  # numba's % is Python's (and numpy's): the divisor's sign
+            if not (ray >= 0 and ray < size and reach[ray] > bound):
+                beyond = False
+                break
+        if beyond:
+            moved[i] = True
+            n_moved += 1
+    return moved, n_moved
+
+
+@compiled(nogil=False)
+def _nearest(x: float, y: float, prev: Any, near: Any, limit: float,
+             finite: bool) -> Any:  # pragma: no cover - compiled
+    """The index of the point of ``prev`` (``(M, 2)``) nearest to ``(x, y)`` when its distance is
+    at most ``limit`` [m], else -1: ``numpy.argmin``'s index of the distances (the first
+    minimum, or the first NaN, which is not within the limit: ``NaN <= limit`` is False).
+
+    Not ``finite`` (``prev`` holds a NaN or an infinity): every distance is computed, in order.
+    ``finite`` (then no distance is NaN): only the points ``near`` (indices into ``prev``, in
+    increasing order, a superset of those within ``limit`` of ``(x, y)``) are looked at, and of
+    them a point with a leg longer than ``limit`` or than the best distance so far is farther
+    than both (hypot is at least either leg): its distance is not computed.
+    """
+    best = np.inf
+    b = -1
+    if not finite:
+        for j in range(prev.shape[0]):
+            g = math.hypot(x - prev[j, 0], y - prev[j, 1])
+            if math.isnan(g):
+                return -1
+            if g < best:
+                best, b = g, j
+        return b if best <= limit else -1
+    for j in near:
+        ex, ey = x - prev[j, 0], y - prev[j, 1]
+        if abs(ex) > limit or abs(ey) > limit or abs(ex) > best or abs(ey) > best:
+            continue
+        g = math.hypot(ex, ey)
+        if g < best:
+            best, b = g, j
+    return b if best <= limit else -1
+
+
+@compiled(nogil=False)
+def _around(prev: Any, cand_x: Any, cand_y: Any, moved: Any,
+            limit: float) -> Any:  # pragma: no cover - compiled
+    """The indices (increasing) of the points of ``prev`` (finite) inside the bounding box of
+    the moved-in points ``(cand_x, cand_y)`` grown by ``limit`` plus :data:`_SLACK`: any other
+    point has a leg longer than ``limit`` to every one of them (the candidates are near the
+    body, a few metres: the rounding of the box's edges, below 1e-14 m, is far less than the
+    slack)."""
+    x_lo = y_lo = np.inf
+    x_hi = y_hi = -np.inf
+    for i in range(cand_x.size):
+        if moved[i]:
+            x_lo, x_hi = min(x_lo, cand_x[i]), max(x_hi, cand_x[i])
+            y_lo, y_hi = min(y_lo, cand_y[i]), max(y_hi, cand_y[i])
+    grow = limit + _SLACK
+    x_lo, x_hi, y_lo, y_hi = x_lo - grow, x_hi + grow, y_lo - grow, y_hi + grow
+    out = np.empty(prev.shape[0], dtype=np.intp)
+    n = 0
+    for j in range(prev.shape[0]):
+        px, py = prev[j, 0], prev[j, 1]
+        if x_lo <= px <= x_hi and y_lo <= py <= y_hi:
+            out[n] = j
+            n += 1
+    return out[:n]
+
+
+@compiled(nogil=False)
+def _closing(near: Any, bearing: Any, reach: Any, angle_min: float, increment: float,
+             turn: int, laser_yaw: float, tolerance: float, margin: int, min_points: int,
+             world: Any, x: float, y: float, c: float, s: float, x_back: float, x_front: float,
+             half_width: float, limit: float, error: float, interval: float,
+             rate: float) -> Any:  # pragma: no cover - compiled
+    """Of the near points (``near``'s rows, :func:`_take`: x, y, footprint distance ``cdist``,
+    position ``(lx, ly)`` from the laser in the reference's ``base_link``; ``bearing =
+    arctan2(ly, lx)``), those that moved in
+    (:func:`_moved_in`) and close faster than ``rate`` from their nearest point of ``world``
+    (seen at the reference; this scan's pose ``(x, y, c, s)``) within ``limit`` [m]:
+    ``(count, fastest speed, smallest footprint distance, x, y of that point)``; ``count`` 0
+    when fewer than ``min_points`` moved in or closed. The order of every floating-point
+    operation is the numpy test's (assurance/closing_oracle.py), and so are numpy's tie rules
+    (``argmin``'s first minimum)."""
+    cand_x, cand_y, cdist = near[0], near[1], near[2]
+    moved, n_moved = _moved_in(near[3], near[4], bearing, reach, angle_min, increment, turn,
+                               laser_yaw, tolerance, margin)
+    if n_moved < min_points:
+        return 0, 0.0, 0.0, 0.0, 0.0
+    m = world.shape[0]
+    prev = np.empty((m, 2))  # the reference's points in this scan's base_link (memory.relative)
+    for j in range(m):
+        dx, dy = world[j, 0] - x, world[j, 1] - y
+        prev[j, 0] = c * dx + s * dy
+        prev[j, 1] = -s * dx + c * dy
+    finite = bool(np.all(np.isfinite(prev)))
+    around = _around(prev, cand_x, cand_y, moved, limit) if finite else np.zeros(0, np.intp)
+    count = 0
+    fastest = -np.inf  # numpy's max of the fast speeds: none is NaN (NaN > rate is False)
+    nearest_i = -1
+    nearest_d = np.inf
+    for i in range(cdist.size):
+        if not moved[i]:
+            continue
+        b = _nearest(cand_x[i], cand_y[i], prev, around, limit, finite)
+        fast = False
+        if b >= 0:  # reachable: the nearest reference point is within the limit
+            speed = (_clearance(prev[b, 0], prev[b, 1], x_back, x_front, half_width)
+                     - cdist[i] - error) / interval
+            fast = speed > rate
+            if fast:
+                count += 1
+                fastest = max(fastest, speed)
+        # argmin of where(fast, cdist, inf) over the moved-in points: the first minimum
+        d = cdist[i] if fast else np.inf
+        if nearest_i < 0 or d < nearest_d:
+            nearest_i, nearest_d = i, d
+    if count < min_points:
+        return 0, 0.0, 0.0, 0.0, 0.0
+    return count, fastest, cdist[nearest_i], cand_x[nearest_i], cand_y[nearest_i]
+
+
+def judge(scan: ValidScan, points: FloatArray, at: TrackPose, stamp: float,
+          ref: Reference | None, config: ClosingConfig, footprint: Footprint,
+          mount: LaserMount) -> tuple[Closing | None, Reference]:
+    """Judge a scan against its reference; return what closed and the scan kept as a reference.
+
+    Args:
+        scan: the validated scan.
+        points: its obstacle points in ``base_link`` [m] (``(N, 2)``; non-finite rows are
+            ignored).
+        at: the motion track's pose at ``stamp`` (finite).
+        stamp: the scan's time [s] (finite).
+        ref: the reference scan, or None (then nothing is judged).
+        config: the stop's parameters.
+        footprint: the body's rectangle.
+        mount: the laser's pose in ``base_link``.
+
+    Returns:
+        ``(closing, kept)``: what closed since ``ref`` (None when nothing did, or there was
+        nothing to compare), and this scan's :class:`Reference`.
+
+    Two compiled passes (:func:`_take`, :func:`_closing`) around numpy's ``arctan2`` (numpy's
+    own, which may be a vector library's and differ from the C library's in the last bit: the
+    bearing decides the ray, so it is the same function as the numpy test's).
+    """
+    cfg, fp, pose = config, footprint, at.pose
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    base = ref.at.pose if ref is not None else pose
+    judged = ref is not None and ref.world.shape[0] > 0
+    src = np.ascontiguousarray(points, dtype=np.float64) if points.size else _NO_POINTS
+    world, reach, near = _take(
+        src, np.asarray(scan.ranges, dtype=np.float64), float(scan.range_min),
+        float(scan.range_max), float(pose.x), float(pose.y), c, s, judged, float(cfg.range),
+        float(fp.x_back), float(fp.x_front), float(fp.half_width), float(base.x),
+        float(base.y), math.cos(base.yaw), math.sin(base.yaw), float(mount.x))
+    kept = Reference(stamp, at, world, reach, scan.angle_min, scan.angle_increment)
+    if ref is None or near.shape[1] == 0:
+        return None, kept
+    error = relative_error(ref.at, at.error, at.chain)
+    interval = stamp - ref.stamp
+    count, speed, distance, bx, by = _closing(
+        near, np.arctan2(near[4], near[3]), ref.reach, float(ref.angle_min),
+        float(ref.angle_increment), round(2.0 * math.pi / ref.angle_increment),
+        float(mount.yaw), float(cfg.tolerance + error), int(cfg.ray_margin),
+        int(cfg.min_points), ref.world, float(pose.x), float(pose.y), c, s, float(fp.x_back),
+        float(fp.x_front), float(fp.half_width), float(cfg.max_speed * interval), float(error),
+        float(interval), float(cfg.rate))
+    if count < cfg.min_points:
+        return None, kept
+    return Closing(int(count), float(speed), float(distance), float(math.atan2(by, bx)),
+                   float(interval)), kept
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels for the types they are called with:
+    writable and read-only points and readings (a :class:`ValidScan`'s are read-only)."""
+    points = np.array([[0.5, 0.0], [0.6, 0.1]])
+    ranges = np.array([1.0, np.inf, -np.inf, np.nan])
+    frozen_points = points.copy()
+    frozen_points.setflags(write=False)
+    frozen_ranges = ranges.copy()
+    frozen_ranges.setflags(write=False)
+    for p in (points, frozen_points, _NO_POINTS):
+        for r in (ranges, frozen_ranges):
+            world, reach, near = _take(p, r, 0.1, 10.0, 0.0, 0.0, 1.0, 0.0, True, 1.0, -0.2,
+                                       0.2, 0.2, 0.0, 0.0, 1.0, 0.0, 0.0)
+    _closing(near, np.arctan2(near[4], near[3]), reach, 0.0, 0.5, 13, 0.0, 0.05, 1, 1, world,
+             0.0, 0.0, 1.0, 0.0, -0.2, 0.2, 0.2, 0.5, 0.0, 0.2, 0.3)
+
+
+_warm_up()
 
 
 class ClosingMonitor:
@@ -181,7 +479,7 @@ class ClosingMonitor:
         self.footprint = footprint
         self.mount = mount
         self._record = record
-        self._history: deque[_Reference] = deque()
+        self._history: deque[Reference] = deque()
         self._until: float | None = None   # the stop holds up to this receipt time [s]
         self._since: float | None = None   # when the current stop engaged [s]
         self.last: Closing | None = None
@@ -206,18 +504,15 @@ class ClosingMonitor:
         """
         if not self.config.enabled:
             return None
-        pts = points[np.all(np.isfinite(points), axis=1)] if points.size else np.zeros((0, 2))
         pose = at.pose
         if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.yaw)
                 and math.isfinite(stamp)):
             return None
         while self._history and self._history[-1].stamp >= stamp:  # reordered stamps
             self._history.pop()
-        closing = self._judge(pts, at, stamp)
-        self._history.append(_Reference(
-            stamp, at, compose(pose, pts),
-            ray_reach(np.asarray(scan.ranges, dtype=np.float64), scan.range_min, scan.range_max),
-            scan.angle_min, scan.angle_increment))
+        closing, kept = judge(scan, points, at, stamp, self._reference(stamp), self.config,
+                              self.footprint, self.mount)
+        self._history.append(kept)
         while self._history and self._history[0].stamp < stamp - self.config.max_baseline:
             self._history.popleft()
         self.last = closing
@@ -247,43 +542,10 @@ class ClosingMonitor:
         self._until = self._since = None
         return False
 
-    def _reference(self, stamp: float) -> _Reference | None:
+    def _reference(self, stamp: float) -> Reference | None:
         cfg = self.config
         for ref in reversed(self._history):
             age = stamp - ref.stamp
             if age >= cfg.baseline:
                 return ref if age <= cfg.max_baseline else None
         return None
-
-    def _judge(self, pts: FloatArray, at: TrackPose, stamp: float) -> Closing | None:
-        cfg = self.config
-        ref = self._reference(stamp)
-        if ref is None or pts.shape[0] == 0 or ref.world.shape[0] == 0:
-            return None
-        fp = self.footprint
-        dist = footprint_distance(pts[:, 0], pts[:, 1], fp)
-        near = dist <= cfg.range
-        if not np.any(near):
-            return None
-        error = relative_error(ref.at, at.error, at.chain)
-        candidates, cdist = pts[near], dist[near]
-        in_ref = relative(ref.at.pose, compose(at.pose, candidates))
-        inside = moved_in(in_ref, ref, self.mount, cfg.tolerance + error, cfg.ray_margin)
-        if np.count_nonzero(inside) < cfg.min_points:
-            return None
-        candidates, cdist = candidates[inside], cdist[inside]
-        interval = stamp - ref.stamp
-        previous = relative(at.pose, ref.world)
-        gap = np.hypot(candidates[:, 0, None] - previous[None, :, 0],
-                       candidates[:, 1, None] - previous[None, :, 1])
-        nearest = np.argmin(gap, axis=1)
-        reachable = gap[np.arange(candidates.shape[0]), nearest] <= cfg.max_speed * interval
-        before = footprint_distance(previous[nearest, 0], previous[nearest, 1], fp)
-        speed = (before - cdist - error) / interval
-        fast = reachable & (speed > cfg.rate)
-        count = int(np.count_nonzero(fast))
-        if count < cfg.min_points:
-            return None
-        i = int(np.argmin(np.where(fast, cdist, np.inf)))
-        return Closing(count, float(np.max(speed[fast])), float(cdist[i]),
-                       float(math.atan2(candidates[i, 1], candidates[i, 0])), float(interval))
