@@ -126,12 +126,13 @@ def test_profile_stages_times_every_stage_of_the_running_node(tmp_path: Path) ->
     assert len(run["latency_ms"]) >= 36
     for record in run["records"]:
         for stage in ("arrival", "convert", "validate", "estimation", "memory", "filter",
-                      "publish", "to_publish", "after_publish", "settle", "callback"):
+                      "publish", "to_publish", "to_publish_cpu", "closing", "lateness", "now",
+                      "after_publish", "settle", "callback"):
             assert stage in record, (stage, record)
         wall = {k: v[0] for k, v in record.items()}
         assert 0 < wall["to_publish"] <= wall["callback"]
         assert wall["filter"] + wall["memory"] < wall["to_publish"]
-        assert record["publish"][2] == 2  # the Twist's construction and the publish
+        assert record["publish"][2] == 2  # the command's message (serialized) and the publish
         # the node holds its decisions: a change of state reaches the machine after the publish
         assert "machine_outer" not in record, record
         if "machine" in record:
