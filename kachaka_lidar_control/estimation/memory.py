@@ -35,12 +35,11 @@ from __future__ import annotations
 
 import bisect
 import functools
-import itertools
 import logging
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -49,7 +48,7 @@ from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.geometry import footprint_distance
 from kachaka_lidar_control.core.numeric import ARRAY, FLOAT
 from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, ValidScan
-from kachaka_lidar_control.estimation import compensation
+from kachaka_lidar_control.estimation import compensation, memory_kernels
 from kachaka_lidar_control.estimation.kernel import compiled
 
 _LOG = logging.getLogger(__name__)
@@ -275,6 +274,8 @@ class MotionTrack:
         self._times: deque[float] = deque()  # the anchors' times, for bisection
         self._commands: deque[tuple[float, Command]] = deque()  # (effective time, command)
         self._effective: deque[float] = deque()  # the commands' effective times, for bisection
+        self._dropped = 0  # commands trimmed so far: a command's number is its index plus this
+        self._walks: list[_Walk] = []  # the latest anchors' walks, the last used first
         self._chain = 0
         self.last_odometry: float | None = None
 
@@ -284,6 +285,8 @@ class MotionTrack:
         self._times.clear()
         self._commands.clear()
         self._effective.clear()
+        self._dropped = 0
+        self._walks.clear()
         self.last_odometry = None
 
     def add_odometry(self, pose: Pose2D, stamp: float) -> None:
@@ -326,10 +329,17 @@ class MotionTrack:
         while len(self._commands) > 1 and self._commands[1][0] < now - self.history:
             self._commands.popleft()
             self._effective.popleft()
+            self._dropped += 1
 
     def pose_at(self, t: float) -> TrackPose:
         """The pose at ``t`` [s]: the latest anchor at or before ``t`` (the first one for an
-        earlier ``t``) moved by the commands effective in between."""
+        earlier ``t``) moved by the commands effective in between.
+
+        The walk from an anchor through its commands is kept (:class:`_Walk`): commands are only
+        ever appended after it, so a later call goes on from where the last one stopped, and
+        each call adds only its own last stretch (the same operations in the same order as
+        walking from the anchor each time: the same bits).
+        """
         if not self._anchors:
             return TrackPose(Pose2D(), 0.0, self._chain)
         if t >= self._times[-1]:
@@ -339,25 +349,66 @@ class MotionTrack:
         anchor = self._anchors[max(i, 0)]
         if i < 0:
             return TrackPose(anchor.pose, anchor.error, anchor.chain)
-        pose, path = anchor.pose, 0.0
-        cursor = anchor.time
-        # the commands effective at or before the anchor only set the active one: start at the
-        # last of them instead of walking the whole history (effective times never decrease)
-        first = bisect.bisect_right(self._effective, cursor)
-        active = self._commands[first - 1][1] if first > 0 else Command(0.0, 0.0)
-        for effective, command in itertools.islice(self._commands, first, None):
-            if effective <= cursor:
-                active = command
-                continue
-            if effective >= t:
-                break
-            pose = integrate(pose, active, effective - cursor)
-            path += _path(active, effective - cursor)
-            cursor, active = effective, command
+        # the commands effective at or before the anchor only set the active one: the walk
+        # starts at the last of them (effective times never decrease); it takes every command
+        # effective before t (all of them for a NaN t, which no comparison stops)
+        first = bisect.bisect_right(self._effective, anchor.time)
+        end = (bisect.bisect_left(self._effective, t, first) if t == t
+               else len(self._effective))
+        cursor, pose, path, active = self._walk(anchor, first, end)
         pose = integrate(pose, active, t - cursor)
         path += _path(active, t - cursor)
         return TrackPose(pose, compensation.dead_reckoned_error(
             anchor.error, self.config.dead_reckoning_error, path), anchor.chain)
+
+    def _walk(self, anchor: Anchor, first: int, end: int) -> _State:
+        """The state of the walk from ``anchor`` once the commands ``first`` to ``end - 1``
+        (indices into the history) are taken: a command effective after the cursor moves the
+        pose to its effective time under the active command and becomes active; one effective
+        at the cursor becomes active."""
+        start = first + self._dropped
+        walk = next((w for w in self._walks if w.anchor is anchor and w.start == start
+                     and w.after_one == (first > 0)), None)
+        if walk is None:
+            active = self._commands[first - 1][1] if first > 0 else Command(0.0, 0.0)
+            walk = _Walk(anchor, start, first > 0, [(anchor.time, anchor.pose, 0.0, active)])
+            self._walks = [walk, *self._walks[:1]]
+        elif walk is not self._walks[0]:
+            self._walks = [walk, *[w for w in self._walks if w is not walk]]
+        states = walk.states
+        cursor, pose, path, active = states[-1]
+        for k in range(first + len(states) - 1, end):
+            effective, command = self._commands[k]
+            if effective <= cursor:
+                active = command
+            else:
+                pose = integrate(pose, active, effective - cursor)
+                path += _path(active, effective - cursor)
+                cursor, active = effective, command
+            states.append((cursor, pose, path, active))
+        return states[end - first]
+
+
+_State = tuple[float, Pose2D, float, Command]
+"""A motion track's walk after some commands: (cursor [s], pose, path [m], active command)."""
+
+
+@dataclass(frozen=True)
+class _Walk:
+    """The walk of :meth:`MotionTrack.pose_at` from one anchor, as far as it went.
+
+    Attributes:
+        anchor: where it starts.
+        start: the number (index plus commands trimmed) of its first command.
+        after_one: whether a command preceded that one (its command was the active one at the
+            anchor; when it is trimmed the walk starts from no command, and is walked again).
+        states: after 0, 1, ... of its commands.
+    """
+
+    anchor: Anchor
+    start: int
+    after_one: bool
+    states: list[_State]
 
 
 def _path(command: Command, dt: float) -> float:
@@ -548,8 +599,10 @@ class ObstacleMemory:
         self.mount = mount
         self._window = 4.0 * (abs(mount.x) + config.seen_range + 0.5)  # see SeenGrid
         self._grid = SeenGrid(config.seen_cell, self._window)
-        # the last scan's marks, not yet in the grid: (scan, reach, points, pose) or None
-        self._unsettled: tuple[ValidScan, FloatArray, FloatArray, Pose2D] | None = None
+        self._scratch = np.zeros_like(self._grid.grid)  # all False between calls (known_free)
+        # the last scan's marks, not yet in the grid (None when marked)
+        self._unsettled: _Pending | None = None
+        self._reach_of: tuple[ValidScan, FloatArray] | None = None  # the last scan's reach
         self._xy = np.zeros((0, 2))   # odometry frame [m]
         self._time = np.zeros(0)      # stamp of the scan that last saw it [s]
         self._error = np.zeros(0)     # track error of that scan's pose [m]
@@ -581,12 +634,12 @@ class ObstacleMemory:
         pending, self._unsettled = self._unsettled, None
         if pending is None:
             return
-        scan, reach, points, pose = pending
+        scan, reach, marks, pose = pending.scan, pending.reach, pending.marks, pending.pose
         try:
             bearings = np.asarray(self.mount.yaw + scan.angle_min + scan.angle_increment
                                   * np.arange(scan.ranges.size), dtype=np.float64)
             self._mark_observed(bearings, reach, pose)
-            self._mark_occupied(scan, reach, points, pose)
+            self._mark_occupied(scan, reach, marks, pose)
         except Exception:
             _LOG.exception("marking observed space failed; observed space forgotten")
             self._grid = SeenGrid(self.config.seen_cell, self._window)
@@ -600,6 +653,20 @@ class ObstacleMemory:
         self._grid = SeenGrid(self.config.seen_cell, self._window)
         self._unsettled = None
 
+    def reach(self, scan: ValidScan) -> FloatArray:
+        """How far [m] each of ``scan``'s rays vouches for what it saw (:func:`ray_reach`), read-
+        only. Computed once per scan: the reach of the scan :meth:`update` took last is kept, so
+        another reader of the same scan object (the clearance-rate stop) gets it without
+        computing it again."""
+        cached = self._reach_of
+        if cached is not None and cached[0] is scan:
+            return cached[1]
+        out = memory_kernels.reach(np.asarray(scan.ranges, dtype=np.float64), scan.range_min,
+                                   scan.range_max)
+        out.setflags(write=False)
+        self._reach_of = (scan, out)
+        return out
+
     def update(self, scan: ValidScan, points: FloatArray, at: TrackPose, stamp: float) -> None:
         """Take one valid scan: clear what it sees through, remember its near points, mark the
         space its rays covered (that last part when it is first needed: :meth:`settle`).
@@ -611,38 +678,54 @@ class ObstacleMemory:
             stamp: the scan's time [s] (its stamp, or its receipt when unstamped).
         """
         self.settle()
-        ranges = np.asarray(scan.ranges, dtype=np.float64)
-        reach = ray_reach(ranges, scan.range_min, scan.range_max)
+        reach = self.reach(scan)
         self._forget(stamp, at, scan, reach)
-        self._unsettled = (scan, reach, points.copy(), at.pose)
+        pose = at.pose
+        # an infinite yaw has no cosine (math.cos raises): the marks are then never used (the
+        # marking raises first and forgets the record) and no point is remembered (raises below)
+        finite_yaw = not math.isinf(pose.yaw)
+        c, sn = (math.cos(pose.yaw), math.sin(pose.yaw)) if finite_yaw else (math.nan, math.nan)
+        if points.size == 0:
+            pts, hyp, marks = _NO_POINTS, _NO_VALUES, _NO_POINTS
+        else:
+            fp = self.footprint
+            pts, a, b = memory_kernels.scan_offsets(
+                np.ascontiguousarray(points, dtype=np.float64), fp.x_back, fp.x_front,
+                fp.half_width, self.mount.x)
+            hyp = np.hypot(a, b)  # numpy's, as footprint_distance's (memory_kernels docstring)
+            marks = memory_kernels.occupying(pts, hyp, self.config.seen_range, pose.x, pose.y,
+                                             c, sn)
+        finite = ((math.isfinite(scan.range_min) and math.isfinite(scan.range_max))
+                  or bool(np.all(np.isfinite(reach))))
+        self._unsettled = _Pending(scan, reach, marks, pose, finite)
         if not self.config.enabled or points.size == 0:
             return
-        pts = points[np.all(np.isfinite(points), axis=1)]
-        near = footprint_distance(pts[:, 0], pts[:, 1], self.footprint) <= self.config.radius
-        new = compose(at.pose, pts[near])
-        xy = np.concatenate((self._xy, new))
-        time = np.concatenate((self._time, np.full(new.shape[0], stamp)))
-        error = np.concatenate((self._error, np.full(new.shape[0], at.error)))
-        chain = np.concatenate((self._chain, np.full(new.shape[0], at.chain, dtype=np.int64)))
-        # one point per cell, the newest (the last occurrence after concatenation)
-        cells = np.floor(xy / self.config.resolution).astype(np.int64)
-        keys = (cells[:, 0] << 32) + (cells[:, 1] & 0xFFFFFFFF)
-        _, first = np.unique(keys[::-1], return_index=True)
-        keep = np.sort(xy.shape[0] - 1 - first)
-        self._xy, self._time = xy[keep], time[keep]
-        self._error, self._chain = error[keep], chain[keep]
+        if not finite_yaw:
+            raise ValueError(f"no point can be placed at a pose of yaw {pose.yaw}")
+        self._xy, self._time, self._error, self._chain = memory_kernels.remember(
+            pts, hyp, self.config.radius, pose.x, pose.y, c, sn, self._xy, self._time,
+            self._error, self._chain, float(stamp), float(at.error), at.chain,
+            self.config.resolution)
 
     def _forget(self, stamp: float, at: TrackPose, scan: ValidScan, reach: FloatArray) -> None:
-        """Drop expired points, points now far from the body, and points a ray sees through."""
-        if self._xy.shape[0] == 0:
+        """Drop expired points, points now far from the body, and points a ray sees through
+        (the expressions of :func:`relative`, ``footprint_distance`` and :meth:`_seen_through`,
+        in :mod:`~kachaka_lidar_control.estimation.memory_kernels`)."""
+        m = self._time.size
+        if m == 0:
             return
-        keep = stamp - self._time <= self.config.duration
-        local = relative(at.pose, self._xy)
-        keep &= footprint_distance(local[:, 0], local[:, 1], self.footprint) <= (
-            self.config.radius + self.config.see_through_tolerance)
-        keep &= ~self._seen_through(local, scan, reach)
-        self._xy, self._time = self._xy[keep], self._time[keep]
-        self._error, self._chain = self._error[keep], self._chain[keep]
+        pose, fp = at.pose, self.footprint
+        a, b = memory_kernels.forget_offsets(self._xy, pose.x, pose.y, math.cos(pose.yaw),
+                                             math.sin(pose.yaw), fp.x_back, fp.x_front,
+                                             fp.half_width, self.mount.x)
+        hyp = np.hypot(a, b)
+        bearing = np.arctan2(b[m:], a[m:])
+        full_turn = round(2.0 * math.pi / scan.angle_increment)
+        self._xy, self._time, self._error, self._chain = memory_kernels.forget_keep(
+            hyp, bearing, self._xy, self._time, self._error, self._chain, float(stamp),
+            self.config.duration, self.config.radius + self.config.see_through_tolerance, reach,
+            self.mount.yaw, scan.angle_min, scan.angle_increment,
+            full_turn if full_turn < _INT64_END else -1, self.config.see_through_tolerance)
 
     def _seen_through(self, local: FloatArray, scan: ValidScan, reach: FloatArray) -> BoolArray:
         """Whether the scan's ray towards each point (``base_link`` [m], ``(N, 2)``) reaches
@@ -657,10 +740,11 @@ class ObstacleMemory:
         beyond[on_scan] = reach[ray[on_scan]] > rng[on_scan] + self.config.see_through_tolerance
         return beyond
 
-    def _mark_occupied(self, scan: ValidScan, reach: FloatArray, points: FloatArray,
+    def _mark_occupied(self, scan: ValidScan, reach: FloatArray, marks: FloatArray,
                        pose: Pose2D) -> None:
         """Free the occupied cells this scan sees through (by their centres), then mark the
-        cells of its obstacle points within ``seen_range`` of the laser as occupied."""
+        cells of ``marks`` (its obstacle points within ``seen_range`` of the laser, odometry
+        frame: :func:`~kachaka_lidar_control.estimation.memory_kernels.occupying`) occupied."""
         grid = self._grid
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
         ox, oy = pose.x + c * self.mount.x, pose.y + sn * self.mount.x
@@ -668,16 +752,9 @@ class ObstacleMemory:
         if ix.size:
             through = self._seen_through(relative(pose, centres), scan, reach)
             grid.occupied[ix[through], iy[through]] = False
-        if points.size == 0:
+        if marks.size == 0:
             return
-        grid.mark_occupied(self._occupying(points, pose))
-
-    def _occupying(self, points: FloatArray, pose: Pose2D) -> FloatArray:
-        """The scan's finite obstacle points (``base_link`` at ``pose``) within ``seen_range`` of
-        the laser, in the odometry frame: the ones that mark their cells occupied."""
-        pts = points[np.all(np.isfinite(points), axis=1)]
-        near = np.hypot(pts[:, 0] - self.mount.x, pts[:, 1]) <= self.config.seen_range
-        return compose(pose, pts[near])
+        grid.mark_occupied(marks)
 
     def _mark_observed(self, bearings: FloatArray, reach: FloatArray, pose: Pose2D) -> None:
         length = np.minimum(reach, self.config.seen_range)
@@ -708,54 +785,65 @@ class ObstacleMemory:
 
         When the last scan is not marked yet and every point is known free already, the answer
         is known without marking it (:meth:`_free_whatever_marks`), so a turn's check does not
-        wait for the marking; otherwise the scan is marked first (:meth:`settle`).
+        wait for the marking; otherwise the scan is marked first (:meth:`settle`). One compiled
+        pass (:func:`~kachaka_lidar_control.estimation.memory_kernels.known_free`: the points'
+        cells as :func:`compose` and ``SeenGrid.seen`` find them).
         """
         if body_points.size == 0:
             return False
-        xy = compose(at, body_points)
-        if self._unsettled is not None and self._free_whatever_marks(xy):
+        c, sn = math.cos(at.yaw), math.sin(at.yaw)  # raises for an infinite yaw, before all
+        body = np.ascontiguousarray(body_points, dtype=np.float64)
+        if self._unsettled is not None and self._free_whatever_marks(body, at):
             return False
-        return not bool(np.all(self.seen_grid.seen(xy)))
+        grid = self.seen_grid  # settles
+        return not memory_kernels.known_free(
+            grid.grid, grid.occupied, grid.origin[0], grid.origin[1], grid.cell, body, at.x,
+            at.y, c, sn, _NO_POINTS, self._scratch)
 
-    def _free_whatever_marks(self, xy: FloatArray) -> bool:
-        """Whether the cells of ``xy`` (odometry frame [m]) are all known free now and stay so
-        once the unmarked scan is marked.
+    def _free_whatever_marks(self, body: FloatArray, at: Pose2D) -> bool:
+        """Whether the cells of ``body`` (``base_link`` frame of ``at``, float64 ``(N, 2)``) are
+        all known free now and stay so once the unmarked scan is marked.
 
         Marking a scan only adds seen cells (rays) and frees occupied ones (seen through), except
         in three cases, where this says False and the caller marks first: the window moves (it
         forgets what leaves it), the marking fails (it forgets everything: only with a pose or a
         reach that is not finite, since the window is sized for its rays), and the scan's own
-        points occupy a cell (checked here for the cells of ``xy``).
+        points occupy a cell (checked here for the cells of ``body``).
         """
-        if self._unsettled is None:
+        pending = self._unsettled
+        if pending is None:
             return False
-        _, reach, points, pose = self._unsettled
-        grid = self._grid
-        if not (grid.keeps(pose.x, pose.y) and math.isfinite(pose.yaw)
-                and bool(np.all(np.isfinite(reach)))):
+        pose, grid = pending.pose, self._grid
+        if not (grid.keeps(pose.x, pose.y) and math.isfinite(pose.yaw) and pending.reach_finite):
             return False
-        bx, by, inside = grid._index(xy)
-        if not (bool(np.all(inside))
-                and bool(np.all(grid.grid[bx, by] & ~grid.occupied[bx, by]))):  # seen()
-            return False
-        if points.size == 0:
-            return True
-        ox, oy, inside = grid._index(self._occupying(points, pose))
-        occupied = np.zeros_like(grid.occupied)
-        occupied[ox[inside], oy[inside]] = True
-        return not bool(np.any(occupied[bx, by]))
+        return bool(memory_kernels.known_free(
+            grid.grid, grid.occupied, grid.origin[0], grid.origin[1], grid.cell, body, at.x,
+            at.y, math.cos(at.yaw), math.sin(at.yaw), pending.marks, self._scratch))
+
+
+class _Pending(NamedTuple):
+    """A scan :meth:`ObstacleMemory.update` took whose marks are not in the record yet."""
+
+    scan: ValidScan
+    reach: FloatArray       # its rays' reach [m] (read-only)
+    marks: FloatArray       # its points that occupy their cells, odometry frame [m]
+    pose: Pose2D            # the track's pose at its stamp
+    reach_finite: bool      # every reach is finite (a marking can only fail otherwise)
+
+
+_NO_POINTS = np.zeros((0, 2))
+_NO_VALUES = np.zeros(0)
+_INT64_END = 2 ** 63
 
 
 def ray_reach(ranges: FloatArray, range_min: float, range_max: float) -> FloatArray:
     """How far [m] each ray vouches for what it saw (REP 117): its reading when valid, the range
-    for a free ``+inf``, ``range_min`` for a too-close one, 0 for an invalid one."""
-    finite = np.isfinite(ranges)
-    valid = finite & (ranges >= range_min) & (ranges <= range_max)
-    close = (finite & (ranges > 0.0) & (ranges < range_min)) | (ranges == -np.inf)
-    out = np.zeros_like(ranges)
-    out[valid] = ranges[valid]
-    out[ranges == np.inf] = range_max
-    out[close] = range_min
+    for a free ``+inf``, ``range_min`` for a too-close one, 0 for an invalid one.
+
+    ``ranges``: 1-D float64 (a new array is returned; one compiled pass:
+    :func:`~kachaka_lidar_control.estimation.memory_kernels.reach`)."""
+    out: FloatArray = memory_kernels.reach(np.asarray(ranges, dtype=np.float64),
+                                           float(range_min), float(range_max))
     return out
 
 

@@ -6,7 +6,9 @@ the marking left until the record is read (``ObstacleMemory.settle``).
 
 from __future__ import annotations
 
+import bisect
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -113,6 +115,63 @@ def test_the_pose_lookup_equals_the_walk_over_the_whole_history(odometry: bool) 
     assert len(track._commands) < 400  # the trim ran
 
 
+def _walked_pose_at(track: MotionTrack, t: float) -> TrackPose:
+    """The lookup before its walks were kept: bisect to the anchor, walk its commands."""
+    anchors, times = list(track._anchors), list(track._times)
+    commands, effective = list(track._commands), list(track._effective)
+    if not anchors:
+        return TrackPose(Pose2D(), 0.0, track._chain)
+    i = len(times) - 1 if t >= times[-1] else bisect.bisect_right(times, t) - 1
+    anchor = anchors[max(i, 0)]
+    if i < 0:
+        return TrackPose(anchor.pose, anchor.error, anchor.chain)
+    pose, path, cursor = anchor.pose, 0.0, anchor.time
+    first = bisect.bisect_right(effective, cursor)
+    active = commands[first - 1][1] if first > 0 else Command(0.0, 0.0)
+    for eff, command in commands[first:]:
+        if eff <= cursor:
+            active = command
+            continue
+        if eff >= t:
+            break
+        pose = integrate(pose, active, eff - cursor)
+        path += _path(active, eff - cursor)
+        cursor, active = eff, command
+    pose = integrate(pose, active, t - cursor)
+    path += _path(active, t - cursor)
+    return TrackPose(pose, anchor.error + track.config.dead_reckoning_error * path, anchor.chain)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_kept_walks_give_the_walk_from_the_anchor_in_any_order(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    track = MotionTrack(MotionConfig(), history=1.0)  # trimmed often, walks restarted
+    t = 50.0
+    for k in range(500):
+        t += float(rng.choice([0.0, 0.005, 0.025, 0.1, 0.3]))
+        track.add_command(Command(float(rng.uniform(-0.3, 0.3)),
+                                  float(rng.choice([0.0, 1e-10, rng.uniform(-1.5, 1.5)]))), t)
+        if rng.random() < 0.15:  # odometry, sometimes stamped ahead of the commands' effect
+            track.add_odometry(Pose2D(*rng.uniform(-1, 1, 2), float(rng.uniform(-3, 3))),
+                               t + float(rng.choice([-0.02, 0.0, 0.07, 0.2])))
+        queries = [t - 2.0, t - 0.3, t - 0.06, t, t + 0.03, t + 0.06, t + 0.5,
+                   math.nan, math.inf, -math.inf, *rng.uniform(t - 1.2, t + 0.3, 4)]
+        rng.shuffle(queries)
+        for query in queries + queries[:3]:  # and again: the kept walk answers
+            got, want = _answer(track.pose_at, query), _answer(
+                lambda q: _walked_pose_at(track, q), query)
+            assert got == want, (seed, k, query)
+
+
+def _answer(fn: Callable[[float], TrackPose], t: float) -> str:
+    """The pose's text (NaN compares by it), or the type of what the lookup raised (an
+    infinite time turns no angle: ``math.sin`` raises)."""
+    try:
+        return repr(fn(t))
+    except ValueError as exc:
+        return type(exc).__name__
+
+
 def test_the_lookup_after_a_reset_is_the_origin() -> None:
     track = MotionTrack(MotionConfig())
     track.add_command(Command(0.2, 0.0), 1.0)
@@ -188,8 +247,8 @@ def test_the_turn_check_without_marking_answers_as_after_marking(seed: int) -> N
     hist = lazy._free_whatever_marks
     fast: list[bool] = []
 
-    def counted(xy: np.ndarray) -> bool:
-        fast.append(hist(xy))
+    def counted(body: np.ndarray, at: Pose2D) -> bool:
+        fast.append(hist(body, at))
         return fast[-1]
 
     lazy._free_whatever_marks = counted  # type: ignore[method-assign]
@@ -226,5 +285,5 @@ def test_a_point_of_the_unmarked_scan_in_a_free_cell_makes_the_check_mark_first(
     assert not mem.unobserved(body, Pose2D())
     # a point now seen in that cell: it is occupied, not known free, once this scan is marked
     mem.update(scan, body.copy(), TrackPose(Pose2D(), 0.0, 0), 1.1)
-    assert not mem._free_whatever_marks(body)
+    assert not mem._free_whatever_marks(body, Pose2D())
     assert mem.unobserved(body, Pose2D())
