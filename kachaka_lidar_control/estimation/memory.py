@@ -678,54 +678,37 @@ class ObstacleMemory:
             stamp: the scan's time [s] (its stamp, or its receipt when unstamped).
         """
         self.settle()
-        reach = self.reach(scan)
-        self._forget(stamp, at, scan, reach)
-        pose = at.pose
-        # an infinite yaw has no cosine (math.cos raises): the marks are then never used (the
-        # marking raises first and forgets the record) and no point is remembered (raises below)
-        finite_yaw = not math.isinf(pose.yaw)
+        pose, fp, cfg = at.pose, self.footprint, self.config
+        m = self._time.size
+        # an infinite yaw has no cosine: with remembered points the forgetting raises (as
+        # math.cos does); without, the scan's marks are never used (the marking raises first
+        # and forgets the record) and no point can be remembered (raises below)
+        finite_yaw = m > 0 or not math.isinf(pose.yaw)
         c, sn = (math.cos(pose.yaw), math.sin(pose.yaw)) if finite_yaw else (math.nan, math.nan)
-        if points.size == 0:
-            pts, hyp, marks = _NO_POINTS, _NO_VALUES, _NO_POINTS
-        else:
-            fp = self.footprint
-            pts, a, b = memory_kernels.scan_offsets(
-                np.ascontiguousarray(points, dtype=np.float64), fp.x_back, fp.x_front,
-                fp.half_width, self.mount.x)
-            hyp = np.hypot(a, b)  # numpy's, as footprint_distance's (memory_kernels docstring)
-            marks = memory_kernels.occupying(pts, hyp, self.config.seen_range, pose.x, pose.y,
-                                             c, sn)
+        full_turn = round(2.0 * math.pi / scan.angle_increment) if m else 0  # may raise, too
+        pts_in = (np.ascontiguousarray(points, dtype=np.float64) if points.size
+                  else _NO_POINTS)
+        reach, alive, lx, ly, rng = memory_kernels.prepare(
+            np.asarray(scan.ranges, dtype=np.float64), scan.range_min, scan.range_max,
+            self._xy, self._time, float(stamp), cfg.duration,
+            cfg.radius + cfg.see_through_tolerance, pose.x, pose.y, c, sn, fp.x_back,
+            fp.x_front, fp.half_width, self.mount.x)
+        bearing = np.arctan2(ly, lx)  # numpy's (memory_kernels docstring)
+        take = cfg.enabled and points.size > 0
+        marks, self._xy, self._time, self._error, self._chain = memory_kernels.finish(
+            reach, alive, bearing, rng, self._xy, self._time, self._error, self._chain,
+            self.mount.yaw, scan.angle_min, scan.angle_increment,
+            full_turn if full_turn < _INT64_END else -1, cfg.see_through_tolerance, pts_in,
+            cfg.seen_range, cfg.radius, pose.x, pose.y, c, sn, fp.x_back, fp.x_front,
+            fp.half_width, self.mount.x, float(stamp), float(at.error), at.chain,
+            cfg.resolution, take and finite_yaw)
+        reach.setflags(write=False)
+        self._reach_of = (scan, reach)
         finite = ((math.isfinite(scan.range_min) and math.isfinite(scan.range_max))
                   or bool(np.all(np.isfinite(reach))))
         self._unsettled = _Pending(scan, reach, marks, pose, finite)
-        if not self.config.enabled or points.size == 0:
-            return
-        if not finite_yaw:
+        if take and not finite_yaw:
             raise ValueError(f"no point can be placed at a pose of yaw {pose.yaw}")
-        self._xy, self._time, self._error, self._chain = memory_kernels.remember(
-            pts, hyp, self.config.radius, pose.x, pose.y, c, sn, self._xy, self._time,
-            self._error, self._chain, float(stamp), float(at.error), at.chain,
-            self.config.resolution)
-
-    def _forget(self, stamp: float, at: TrackPose, scan: ValidScan, reach: FloatArray) -> None:
-        """Drop expired points, points now far from the body, and points a ray sees through
-        (the expressions of :func:`relative`, ``footprint_distance`` and :meth:`_seen_through`,
-        in :mod:`~kachaka_lidar_control.estimation.memory_kernels`)."""
-        m = self._time.size
-        if m == 0:
-            return
-        pose, fp = at.pose, self.footprint
-        a, b = memory_kernels.forget_offsets(self._xy, pose.x, pose.y, math.cos(pose.yaw),
-                                             math.sin(pose.yaw), fp.x_back, fp.x_front,
-                                             fp.half_width, self.mount.x)
-        hyp = np.hypot(a, b)
-        bearing = np.arctan2(b[m:], a[m:])
-        full_turn = round(2.0 * math.pi / scan.angle_increment)
-        self._xy, self._time, self._error, self._chain = memory_kernels.forget_keep(
-            hyp, bearing, self._xy, self._time, self._error, self._chain, float(stamp),
-            self.config.duration, self.config.radius + self.config.see_through_tolerance, reach,
-            self.mount.yaw, scan.angle_min, scan.angle_increment,
-            full_turn if full_turn < _INT64_END else -1, self.config.see_through_tolerance)
 
     def _seen_through(self, local: FloatArray, scan: ValidScan, reach: FloatArray) -> BoolArray:
         """Whether the scan's ray towards each point (``base_link`` [m], ``(N, 2)``) reaches
@@ -832,7 +815,6 @@ class _Pending(NamedTuple):
 
 
 _NO_POINTS = np.zeros((0, 2))
-_NO_VALUES = np.zeros(0)
 _INT64_END = 2 ** 63
 
 

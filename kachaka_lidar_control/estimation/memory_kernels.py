@@ -3,26 +3,28 @@
 :class:`~kachaka_lidar_control.estimation.memory.ObstacleMemory` runs, on every scan, a few dozen
 numpy expressions over a few to a few hundred points; at these sizes each costs about a
 microsecond of fixed overhead, so the memory update was dominated by call overhead
-(docs/performance.md, "The obstacle memory"). The passes here do the same arithmetic in one loop
-each, with no temporaries:
+(docs/performance.md, "The obstacle memory"). The passes here do the same arithmetic in a loop,
+with no temporaries:
 
-- :func:`reach`: how far each ray vouches for what it saw (``memory.ray_reach``);
-- :func:`forget_offsets` / :func:`forget_keep`: which remembered points survive a scan (expired,
-  far from the body, seen through);
-- :func:`scan_offsets` / :func:`remember`: the scan's points near the body merged into the memory,
-  one per cell, the newest kept; and the ones that mark their cells occupied;
+- :func:`prepare` and :func:`finish`: a scan's whole update in two calls (each call from Python
+  costs a microsecond or two): the rays' :func:`reach`; which remembered points survive (not
+  expired, not far from the body, not seen through); the scan's points that mark their cells
+  occupied; and those near the body merged into the memory, one per cell, the newest kept
+  (:func:`remember`);
 - :func:`known_free`: whether every point of a turn's swept area lies in a known-free cell.
 
-What is *not* compiled: ``hypot`` and ``arctan2``. numpy evaluates them with its own SIMD code on
-this machine (SVML on AVX-512), which differs from the C library's in the last bit for some
-inputs (``math.hypot`` and ``math.atan2``, which numba calls); a point on a ray's or a cell's
-boundary could then be judged differently. So a pass stops where one of them is needed, numpy
-computes it on the pass's output (per element, whatever the array's length or alignment), and
-the next pass continues. Everything compiled is IEEE ``+ - * /``, comparisons, ``floor``,
-``rint`` and Python's float ``%`` (numpy's ``remainder`` rounds alike); numba compiles without
-fastmath, so no multiply-add is fused and each expression is evaluated in the order numpy's
-evaluates it, giving the same bits (``tests/unit/estimation/test_memory_kernels.py`` compares
-every pass with the numpy expressions it replaced, NaN and infinities included).
+``hypot`` is the C library's (numba calls it, and so does numpy: the same bits). ``arctan2`` is
+not compiled: numpy evaluates it with its own SIMD code on this machine (SVML on AVX-512), which
+differs from the C library's ``atan2`` (what numba would call) in the last bit for some inputs,
+and a point on the boundary between two rays could then be judged on the other ray. So
+:func:`prepare` stops where it is needed, numpy computes it on its output (per element, whatever
+the array's length or alignment: checked), and :func:`finish` goes on. Everything else compiled
+is IEEE ``+ - * /``, comparisons, ``floor``, ``rint`` and Python's float ``%`` (numpy's
+``remainder`` rounds alike); numba compiles without fastmath, so no multiply-add is fused and
+each expression is evaluated in the order numpy's evaluates it, giving the same bits
+(``tests/unit/estimation/test_memory_kernels.py`` compares the memory with the numpy one it
+replaced, NaN and infinities included). A ``hypot`` whose comparison is plain is skipped
+(:func:`_within`).
 
 Float-to-integer conversions follow numpy's ``astype`` on x86-64 (what the node runs on): a
 value outside the int64 range or NaN becomes ``INT64_MIN``.
@@ -33,6 +35,7 @@ it was found: all False); no pass raises for any float content; arrays returned 
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -62,6 +65,21 @@ def _clip(x: float, lo: float, hi: float) -> float:  # pragma: no cover - compil
 
 
 @compiled(nogil=False)
+def _within(a: float, b: float, limit: float) -> bool:  # pragma: no cover - compiled
+    """``numpy.hypot(a, b) <= limit``, without the ``hypot`` where its answer is plain: a leg
+    longer than twice the limit, or legs summing to at most half of it (``hypot`` within a
+    factor two of the exact length gives the same answer there; the C library's, which numpy
+    and numba both call, is within an ulp). NaN and infinities take the ``hypot``, or the
+    first test (an infinite leg: ``hypot`` is infinite)."""
+    x, y = abs(a), abs(b)
+    if x > 2.0 * limit or y > 2.0 * limit:
+        return False
+    if x + y <= 0.5 * limit:
+        return True
+    return math.hypot(a, b) <= limit
+
+
+@compiled(nogil=False)
 def reach(ranges: Any, range_min: float, range_max: float) -> Any:  # pragma: no cover
     """How far [m] each ray vouches for what it saw (REP 117): its reading when in
     ``[range_min, range_max]``, ``range_max`` for ``+inf``, ``range_min`` for a reading in
@@ -82,52 +100,84 @@ def reach(ranges: Any, range_min: float, range_max: float) -> Any:  # pragma: no
 
 
 @compiled(nogil=False)
-def forget_offsets(xy: Any, px: float, py: float, c: float, s: float, x_back: float,
-                   x_front: float, half_width: float, laser_x: float) -> Any:  # pragma: no cover
-    """Remembered points ``xy`` (odometry frame) in the frame of the pose ``(px, py)`` with
-    ``(c, s) = (cos, sin)`` of its yaw, as the operands of the two ``hypot``s the forgetting
-    needs: ``(a, b)`` of length ``2 M``, the first ``M`` the offsets from the footprint
-    (``core.geometry.footprint_offset``), the last ``M`` the points from the laser."""
-    m = xy.shape[0]
-    a = np.empty(2 * m)
-    b = np.empty(2 * m)
+def prepare(ranges: Any, range_min: float, range_max: float, xy: Any, time: Any, stamp: float,
+            duration: float, limit: float, px: float, py: float, c: float, s: float,
+            x_back: float, x_front: float, half_width: float,
+            laser_x: float) -> Any:  # pragma: no cover - compiled
+    """The first half of a scan's update, up to the ``arctan2`` numpy computes: the rays'
+    :func:`reach`, and the remembered points that are neither expired (last seen more than
+    ``duration`` before ``stamp``) nor far (their footprint distance in the frame of the pose
+    ``(px, py)``, ``(c, s)`` of its yaw, is above ``limit``): their indices, their offsets from
+    the laser and their ranges (``hypot``), for the test of being seen through. Returns
+    ``(reach, alive, lx, ly, rng)``."""
+    rch = reach(ranges, range_min, range_max)
+    m = time.size
+    alive = np.empty(m, dtype=np.int64)
+    lx = np.empty(m)
+    ly = np.empty(m)
+    rng = np.empty(m)
+    k = 0
     for i in range(m):
+        if not stamp - time[i] <= duration:
+            continue
         dx = xy[i, 0] - px
         dy = xy[i, 1] - py
-        lx = c * dx + s * dy
-        ly = -s * dx + c * dy
-        a[i] = lx - _clip(lx, x_back, x_front)
-        b[i] = ly - _clip(ly, -half_width, half_width)
-        a[m + i] = lx - laser_x
-        b[m + i] = ly
-    return a, b
+        x = c * dx + s * dy  # memory.relative
+        y = -s * dx + c * dy
+        if not _within(x - _clip(x, x_back, x_front), y - _clip(y, -half_width, half_width),
+                       limit):  # core.geometry.footprint_distance
+            continue
+        alive[k] = i
+        lx[k] = x - laser_x
+        ly[k] = y
+        rng[k] = math.hypot(lx[k], ly[k])
+        k += 1
+    return rch, alive[:k].copy(), lx[:k].copy(), ly[:k].copy(), rng[:k].copy()
 
 
 @compiled(nogil=False)
-def forget_keep(hyp: Any, bearing: Any, xy: Any, time: Any, error: Any, chain: Any, stamp: float,
-                duration: float, limit: float, reach: Any, offset: float, angle_min: float,
-                increment: float, full_turn: int, tolerance: float) -> Any:  # pragma: no cover
-    """The remembered points that survive: seen within ``duration`` of ``stamp``, with a
-    footprint distance (``hyp[:M]``) of at most ``limit``, and not seen through: the scan's ray
-    towards the point (bearing ``bearing`` from the laser, ``arctan2``; ray ``rint(((bearing -
-    offset - angle_min) mod 2 pi) / increment)``, the ray ``full_turn`` being ray 0) reaches no
-    more than ``tolerance`` beyond its range (``hyp[M:]``). Returns the kept rows of ``xy``,
-    ``time``, ``error`` and ``chain``."""
-    m = time.size
-    keep = np.zeros(m, dtype=np.bool_)
-    n_rays = reach.size
-    for i in range(m):
-        if not (stamp - time[i] <= duration and hyp[i] <= limit):
-            continue
-        q = np.rint(((bearing[i] - offset) - angle_min) % _TWO_PI / increment)
+def finish(rch: Any, alive: Any, bearing: Any, rng: Any, xy: Any, time: Any, error: Any,
+           chain: Any, offset: float, angle_min: float, increment: float, full_turn: int,
+           tolerance: float, points: Any, seen_range: float, radius: float, px: float,
+           py: float, c: float, s: float, x_back: float, x_front: float, half_width: float,
+           laser_x: float, stamp: float, at_error: float, at_chain: int, resolution: float,
+           take: bool) -> Any:  # pragma: no cover - compiled
+    """The second half: of :func:`prepare`'s ``alive`` points, those the scan does not see
+    through (its ray towards the point, bearing ``bearing`` from the laser, is ray
+    ``rint(((bearing - offset - angle_min) mod 2 pi) / increment)``, the ray ``full_turn`` being
+    ray 0, and reaches no more than ``tolerance`` beyond the point's range ``rng``) stay; the
+    scan's finite ``points`` within ``seen_range`` of the laser are its marks (odometry frame);
+    when ``take``, those within ``radius`` of the footprint are remembered (:func:`remember`).
+    Returns ``(marks, xy, time, error, chain)``."""
+    keep = np.zeros(time.size, dtype=np.bool_)
+    n_rays = rch.size
+    for j in range(alive.size):
+        q = np.rint(((bearing[j] - offset) - angle_min) % _TWO_PI / increment)
         if q >= 0.0 and q < _INT64_LIMIT:  # else numpy's index is INT64_MIN: off the scan
             ray = int(q)
             if ray == full_turn:
                 ray = 0
-            if ray < n_rays and reach[ray] > hyp[m + i] + tolerance:
+            if ray < n_rays and rch[ray] > rng[j] + tolerance:
                 continue  # seen through
-        keep[i] = True
-    return _rows(keep, xy, time, error, chain)
+        keep[alive[j]] = True
+    xy, time, error, chain = _rows(keep, xy, time, error, chain)
+    n = points.shape[0]
+    occupy = np.zeros(n, dtype=np.bool_)
+    near = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        x, y = points[i, 0], points[i, 1]
+        if not (np.isfinite(x) and np.isfinite(y)):
+            continue
+        occupy[i] = _within(x - laser_x, y, seen_range)
+        near[i] = _within(x - _clip(x, x_back, x_front), y - _clip(y, -half_width, half_width),
+                          radius)
+    marks = _compose_where(points, occupy, px, py, c, s)
+    if not take:
+        return marks, xy, time, error, chain
+    new = _compose_where(points, near, px, py, c, s)
+    xy, time, error, chain = remember(new, xy, time, error, chain, stamp, at_error, at_chain,
+                                      resolution)
+    return marks, xy, time, error, chain
 
 
 @compiled(nogil=False)
@@ -154,36 +204,6 @@ def _rows(keep: Any, xy: Any, time: Any, error: Any, chain: Any) -> Any:  # prag
 
 
 @compiled(nogil=False)
-def scan_offsets(points: Any, x_back: float, x_front: float, half_width: float,
-                 laser_x: float) -> Any:  # pragma: no cover
-    """The scan's finite points (``base_link``, rows with a non-finite coordinate dropped) and
-    the operands of the two ``hypot``s that select them: ``(pts, a, b)``, ``a, b`` of length
-    ``2 F``, the first ``F`` the offsets from the footprint, the last ``F`` from the laser."""
-    n = points.shape[0]
-    finite = np.zeros(n, dtype=np.bool_)
-    f = 0
-    for i in range(n):
-        if np.isfinite(points[i, 0]) and np.isfinite(points[i, 1]):
-            finite[i] = True
-            f += 1
-    pts = np.empty((f, 2))
-    a = np.empty(2 * f)
-    b = np.empty(2 * f)
-    j = 0
-    for i in range(n):
-        if finite[i]:
-            x, y = points[i, 0], points[i, 1]
-            pts[j, 0] = x
-            pts[j, 1] = y
-            a[j] = x - _clip(x, x_back, x_front)
-            b[j] = y - _clip(y, -half_width, half_width)
-            a[f + j] = x - laser_x
-            b[f + j] = y
-            j += 1
-    return pts, a, b
-
-
-@compiled(nogil=False)
 def _compose_where(pts: Any, select: Any, px: float, py: float, c: float,
                    s: float) -> Any:  # pragma: no cover
     """``memory.compose`` of the rows of ``pts`` where ``select`` holds."""
@@ -203,30 +223,11 @@ def _compose_where(pts: Any, select: Any, px: float, py: float, c: float,
 
 
 @compiled(nogil=False)
-def occupying(pts: Any, hyp: Any, seen_range: float, px: float, py: float, c: float,
-              s: float) -> Any:  # pragma: no cover
-    """The finite points ``pts`` within ``seen_range`` of the laser (``hyp[F:]``), in the
-    odometry frame: the ones that mark their cells occupied."""
-    f = pts.shape[0]
-    select = np.zeros(f, dtype=np.bool_)
-    for i in range(f):
-        select[i] = hyp[f + i] <= seen_range
-    return _compose_where(pts, select, px, py, c, s)
-
-
-@compiled(nogil=False)
-def remember(pts: Any, hyp: Any, radius: float, px: float, py: float, c: float, s: float,
-             xy: Any, time: Any, error: Any, chain: Any, stamp: float, at_error: float,
-             at_chain: int, resolution: float) -> Any:  # pragma: no cover
-    """The memory after taking the finite points ``pts`` within ``radius`` of the footprint
-    (``hyp[:F]``), seen at ``stamp`` from a pose of error ``at_error`` on chain ``at_chain``:
-    the remembered rows followed by the new ones, one per cell of ``resolution`` (the last
+def remember(new: Any, xy: Any, time: Any, error: Any, chain: Any, stamp: float,
+             at_error: float, at_chain: int, resolution: float) -> Any:  # pragma: no cover
+    """The remembered rows followed by the ``new`` points (seen at ``stamp`` from a pose of
+    error ``at_error`` on chain ``at_chain``), one per cell of ``resolution`` (the last
     occurrence kept), in that order. Returns ``(xy, time, error, chain)``."""
-    f = pts.shape[0]
-    near = np.zeros(f, dtype=np.bool_)
-    for i in range(f):
-        near[i] = hyp[i] <= radius
-    new = _compose_where(pts, near, px, py, c, s)
     m, k = time.size, new.shape[0]
     n = m + k
     all_xy = np.empty((n, 2))
@@ -324,15 +325,13 @@ def warm_up() -> None:
     scratch = np.zeros((2, 2), dtype=np.bool_)
     for ranges in (row, frozen_row):
         reach(ranges, 0.1, 10.0)
-    a, b = forget_offsets(one, 0.0, 0.0, 1.0, 0.0, -0.1, 0.1, 0.1, 0.0)
-    for rays in (row, frozen_row):
-        forget_keep(np.hypot(a, b), row, one, row, row, chain, 1.0, 1.0, 1.0, rays, 0.0, 0.0,
-                    0.1, 63, 0.03)
+        rch, alive, lx, ly, rng = prepare(ranges, 0.1, 10.0, one, row, 1.0, 1.0, 1.0, 0.0, 0.0,
+                                          1.0, 0.0, -0.1, 0.1, 0.1, 0.0)
     for points in (one, frozen_pts):
-        pts, a, b = scan_offsets(points, -0.1, 0.1, 0.1, 0.0)
-        hyp = np.hypot(a, b)
-        marks = occupying(pts, hyp, 1.0, 0.0, 0.0, 1.0, 0.0)
-        remember(pts, hyp, 0.3, 0.0, 0.0, 1.0, 0.0, one, row, row, chain, 1.0, 0.0, 0, 0.01)
+        for take in (False, True):
+            marks = finish(rch, alive, np.arctan2(ly, lx), rng, one, row, row, chain, 0.0, 0.0,
+                           0.1, 63, 0.03, points, 1.0, 0.3, 0.0, 0.0, 1.0, 0.0, -0.1, 0.1, 0.1,
+                           0.0, 1.0, 0.0, 0, 0.01, take)[0]
         known_free(grid, ~grid, 0.0, 0.0, 1.0, points, 0.0, 0.0, 1.0, 0.0, marks, scratch)
 
 warm_up()

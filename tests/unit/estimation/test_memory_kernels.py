@@ -229,7 +229,7 @@ def _rooms(rng: np.random.Generator, rays: int, count: int) -> list[tuple[ValidS
 
 
 def _drive(seed: int, rays: int, steps: int, *, far: bool, config: MemoryConfig,
-           settle_every: int) -> tuple[int, int]:
+           settle_every: int, gaps: tuple[float, ...] = (0.025, 0.1, 2.0)) -> tuple[int, int]:
     """Feed both memories the same random sequence; compare after every step. Returns how
     many points were remembered at the most and how many turn checks said unobserved."""
     rng = np.random.default_rng(seed)
@@ -246,7 +246,7 @@ def _drive(seed: int, rays: int, steps: int, *, far: bool, config: MemoryConfig,
         yaw += float(rng.normal(0.0, 0.1))
         if rng.random() < 0.1:
             chain += 1
-        stamp += float(rng.choice([0.025, 0.1, 2.0]))  # 2 s jumps expire old points
+        stamp += float(rng.choice(gaps))  # 2 s jumps expire old points
         at = TrackPose(Pose2D(x, y, yaw), float(rng.uniform(0.0, 0.2)), chain)
         if k % 7 == 3:  # a point exactly on a ray's bearing, one halfway between two rays
             points = np.concatenate((points, _on_ray_boundaries(scan, rng)))
@@ -296,6 +296,13 @@ def test_the_same_with_the_memory_off_and_a_coarse_merge() -> None:
     _drive(7, 400, 40, far=False, config=MemoryConfig(resolution=0.05, radius=0.6,
                                                       see_through_tolerance=0.0),
            settle_every=2)
+
+
+def test_points_exactly_as_old_as_the_duration_are_kept_by_both() -> None:
+    # stamps on halves: stamp - time equals the duration exactly for some points
+    most, _ = _drive(11, 400, 60, far=False, config=MemoryConfig(duration=1.0),
+                     settle_every=2, gaps=(0.5,))
+    assert most > 20
 
 
 def test_non_finite_points_poses_and_stamps_give_what_they_gave() -> None:
