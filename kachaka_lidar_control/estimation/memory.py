@@ -45,7 +45,6 @@ import numpy as np
 import numpy.typing as npt
 
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
-from kachaka_lidar_control.core.geometry import footprint_distance
 from kachaka_lidar_control.core.numeric import ARRAY, FLOAT
 from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, ValidScan
 from kachaka_lidar_control.estimation import compensation, memory_kernels
@@ -366,9 +365,12 @@ class MotionTrack:
         (indices into the history) are taken: a command effective after the cursor moves the
         pose to its effective time under the active command and becomes active; one effective
         at the cursor becomes active."""
-        start = first + self._dropped
-        walk = next((w for w in self._walks if w.anchor is anchor and w.start == start
-                     and w.after_one == (first > 0)), None)
+        start, after_one = first + self._dropped, first > 0
+        for walk in self._walks:
+            if walk.anchor is anchor and walk.start == start and walk.after_one == after_one:
+                break
+        else:
+            walk = None
         if walk is None:
             active = self._commands[first - 1][1] if first > 0 else Command(0.0, 0.0)
             walk = _Walk(anchor, start, first > 0, [(anchor.time, anchor.pose, 0.0, active)])
@@ -860,11 +862,12 @@ def _swept(v: float, w: float, hold: float, decel: float, angular_decel: float,
     safe = np.where(np.abs(th) < 1e-9, 1.0, th)
     px = np.where(np.abs(th) < 1e-9, arc, arc / safe * np.sin(th))
     py = np.where(np.abs(th) < 1e-9, 0.0, arc / safe * (1.0 - np.cos(th)))
-    c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
-    x = (px[:, None] + c * ox[None, :] - sn * oy[None, :]).ravel()
-    y = (py[:, None] + sn * ox[None, :] + c * oy[None, :]).ravel()
-    grown = footprint_distance(x, y, footprint) > clearance
-    out = np.column_stack((x[grown], y[grown]))
+    # every pose's outline, beyond the grown body: one compiled pass over steps x outline
+    # points (memory_kernels.swept_outside), whose numpy form spent 70 us on the temporaries
+    out: FloatArray = memory_kernels.swept_outside(
+        np.ascontiguousarray(px, dtype=np.float64), np.ascontiguousarray(py, dtype=np.float64),
+        np.cos(th), np.sin(th), ox, oy, footprint.x_back, footprint.x_front,
+        footprint.half_width, float(clearance))
     out.setflags(write=False)
     return out
 

@@ -11,7 +11,9 @@ with no temporaries:
   expired, not far from the body, not seen through); the scan's points that mark their cells
   occupied; and those near the body merged into the memory, one per cell, the newest kept
   (:func:`remember`);
-- :func:`known_free`: whether every point of a turn's swept area lies in a known-free cell.
+- :func:`known_free`: whether every point of a turn's swept area lies in a known-free cell;
+- :func:`swept_outside`: the swept area's outline beyond the body (``memory.swept_body_points``,
+  computed anew for every turn command not among the last 64).
 
 ``hypot`` is the C library's (numba calls it, and so does numpy: the same bits). ``arctan2`` is
 not compiled: numpy evaluates it with its own SIMD code on this machine (SVML on AVX-512), which
@@ -77,6 +79,41 @@ def _within(a: float, b: float, limit: float) -> bool:  # pragma: no cover - com
     if x + y <= 0.5 * limit:
         return True
     return math.hypot(a, b) <= limit
+
+
+@compiled(nogil=False)
+def _beyond(a: float, b: float, limit: float) -> bool:  # pragma: no cover - compiled
+    """``numpy.hypot(a, b) > limit``, without the ``hypot`` where its answer is plain (as in
+    :func:`_within`; NaN gives False, as the comparison does)."""
+    x, y = abs(a), abs(b)
+    if x > 2.0 * limit or y > 2.0 * limit:
+        return True
+    if x + y <= 0.5 * limit:
+        return False
+    return math.hypot(a, b) > limit
+
+
+@compiled(nogil=False)
+def swept_outside(px: Any, py: Any, c: Any, s: Any, ox: Any, oy: Any, x_back: float,
+                  x_front: float, half_width: float,
+                  clearance: float) -> Any:  # pragma: no cover - compiled
+    """The outline points ``(ox, oy)`` (``(P,)``, body frame) moved to each pose of a sweep
+    (``(px, py)`` and ``(c, s)``, the cosine and sine of its heading, ``(S,)``), pose by pose,
+    that lie farther than ``clearance`` from the footprint: ``x = px + c ox - s oy``,
+    ``y = py + s ox + c oy`` (``memory.swept_body_points``' expressions), ``(K, 2)``."""
+    n_s, n_p = px.size, ox.size
+    out = np.empty((n_s * n_p, 2))
+    k = 0
+    for i in range(n_s):
+        for j in range(n_p):
+            x = px[i] + c[i] * ox[j] - s[i] * oy[j]
+            y = py[i] + s[i] * ox[j] + c[i] * oy[j]
+            if _beyond(x - _clip(x, x_back, x_front), y - _clip(y, -half_width, half_width),
+                       clearance):
+                out[k, 0] = x
+                out[k, 1] = y
+                k += 1
+    return out[:k].copy()
 
 
 @compiled(nogil=False)
@@ -333,5 +370,6 @@ def warm_up() -> None:
                            0.1, 63, 0.03, points, 1.0, 0.3, 0.0, 0.0, 1.0, 0.0, -0.1, 0.1, 0.1,
                            0.0, 1.0, 0.0, 0, 0.01, take)[0]
         known_free(grid, ~grid, 0.0, 0.0, 1.0, points, 0.0, 0.0, 1.0, 0.0, marks, scratch)
+    swept_outside(row, row, row, row, row, row, -0.1, 0.1, 0.1, 0.01)
 
 warm_up()

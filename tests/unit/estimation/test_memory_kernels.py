@@ -35,6 +35,7 @@ from kachaka_lidar_control.estimation.memory import (
     ray_reach,
     relative,
 )
+from kachaka_lidar_control.estimation.memory import _swept as memory_swept
 from kachaka_lidar_control.estimation.perception import Estimator
 from kachaka_lidar_control.estimation.scan import validate_scan
 from kachaka_lidar_control.sim.scenes import SceneSpec, random_scan
@@ -409,3 +410,41 @@ def test_the_compiled_turn_check_is_the_numpy_cell_test_up_to_the_window_edges(
                                         marks if marks.size else np.zeros((0, 2)), scratch)
         assert got == want, k
         assert not scratch.any()
+
+
+def numpy_swept(v: float, w: float, hold: float, decel: float, angular_decel: float,
+                spacing: float, clearance: float) -> np.ndarray:
+    """``memory._swept`` as numpy expressions (before the compiled outline pass)."""
+    footprint = KACHAKA_FOOTPRINT
+    dist = abs(v) * hold + v * v / (2.0 * decel)
+    turn = abs(w) * hold + w * w / (2.0 * angular_decel)
+    steps = max(2, math.ceil(max(turn * footprint.turning_radius, dist) / spacing) + 1)
+    fb, ff, hw = footprint.x_back, footprint.x_front, footprint.half_width
+    nx = max(2, math.ceil((ff - fb) / spacing) + 1)
+    ny = max(2, math.ceil(2 * hw / spacing) + 1)
+    xs, ys = np.linspace(fb, ff, nx), np.linspace(-hw, hw, ny)
+    ox = np.concatenate((xs, xs, np.full(ny, fb), np.full(ny, ff)))
+    oy = np.concatenate((np.full(nx, -hw), np.full(nx, hw), ys, ys))
+    f = np.arange(1, steps + 1) / steps
+    th = math.copysign(turn, w) * f
+    arc = math.copysign(dist, v) * f
+    safe = np.where(np.abs(th) < 1e-9, 1.0, th)
+    px = np.where(np.abs(th) < 1e-9, arc, arc / safe * np.sin(th))
+    py = np.where(np.abs(th) < 1e-9, 0.0, arc / safe * (1.0 - np.cos(th)))
+    c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
+    x = (px[:, None] + c * ox[None, :] - sn * oy[None, :]).ravel()
+    y = (py[:, None] + sn * ox[None, :] + c * oy[None, :]).ravel()
+    grown = footprint_distance(x, y, footprint) > clearance
+    return np.column_stack((x[grown], y[grown]))
+
+
+def test_the_compiled_swept_outline_is_the_numpy_one_bit_for_bit() -> None:
+    rng = np.random.default_rng(12)
+    cases = [(0.0, 1e-10), (0.3, -1e-9), (-0.3, 1.57), (0.0, -1.57), (0.2, 0.3)]
+    cases += [(float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-1.6, 1.6))) for _ in range(150)]
+    for v, w in cases:
+        for hold, spacing, clearance in ((0.3, 0.01, 0.01), (0.1, 0.02, 0.0), (0.5, 0.005, 0.05)):
+            want = numpy_swept(v, w, hold, 1.5, 6.0, spacing, clearance)
+            got = memory_swept.__wrapped__(v, w, hold, 1.5, 6.0, KACHAKA_FOOTPRINT, spacing,
+                                           clearance)
+            assert _same_bits(got, want), (v, w, hold)
