@@ -844,30 +844,35 @@ def swept_body_points(command: Command, hold: float, decel: float, angular_decel
                   clearance)
 
 
-@functools.lru_cache(maxsize=64)
-def _swept(v: float, w: float, hold: float, decel: float, angular_decel: float,
-           footprint: Footprint, spacing: float, clearance: float) -> FloatArray:
-    dist = abs(v) * hold + v * v / (2.0 * decel)
-    turn = abs(w) * hold + w * w / (2.0 * angular_decel)
-    steps = max(2, math.ceil(max(turn * footprint.turning_radius, dist) / spacing) + 1)
+@functools.lru_cache(maxsize=8)
+def _outline(footprint: Footprint, spacing: float) -> tuple[FloatArray, FloatArray]:
+    """The footprint's boundary sampled every ``spacing`` [m] or closer: ``(x, y)``, read-only
+    (the back and front edges, then the right and left sides)."""
     fb, ff, hw = footprint.x_back, footprint.x_front, footprint.half_width
     nx = max(2, math.ceil((ff - fb) / spacing) + 1)
     ny = max(2, math.ceil(2 * hw / spacing) + 1)
     xs, ys = np.linspace(fb, ff, nx), np.linspace(-hw, hw, ny)
     ox = np.concatenate((xs, xs, np.full(ny, fb), np.full(ny, ff)))
     oy = np.concatenate((np.full(nx, -hw), np.full(nx, hw), ys, ys))
+    ox.setflags(write=False)
+    oy.setflags(write=False)
+    return ox, oy
+
+
+@functools.lru_cache(maxsize=64)
+def _swept(v: float, w: float, hold: float, decel: float, angular_decel: float,
+           footprint: Footprint, spacing: float, clearance: float) -> FloatArray:
+    dist = abs(v) * hold + v * v / (2.0 * decel)
+    turn = abs(w) * hold + w * w / (2.0 * angular_decel)
+    steps = max(2, math.ceil(max(turn * footprint.turning_radius, dist) / spacing) + 1)
+    ox, oy = _outline(footprint, spacing)
     f = np.arange(1, steps + 1) / steps
     th = math.copysign(turn, w) * f
-    arc = math.copysign(dist, v) * f
-    safe = np.where(np.abs(th) < 1e-9, 1.0, th)
-    px = np.where(np.abs(th) < 1e-9, arc, arc / safe * np.sin(th))
-    py = np.where(np.abs(th) < 1e-9, 0.0, arc / safe * (1.0 - np.cos(th)))
-    # every pose's outline, beyond the grown body: one compiled pass over steps x outline
-    # points (memory_kernels.swept_outside), whose numpy form spent 70 us on the temporaries
+    # every pose's outline, beyond the grown body, in one compiled pass over steps x outline
+    # points (memory_kernels.swept_outside; the numpy form spent 90 us, mostly on temporaries)
     out: FloatArray = memory_kernels.swept_outside(
-        np.ascontiguousarray(px, dtype=np.float64), np.ascontiguousarray(py, dtype=np.float64),
-        np.cos(th), np.sin(th), ox, oy, footprint.x_back, footprint.x_front,
-        footprint.half_width, float(clearance))
+        math.copysign(dist, v), f, th, np.sin(th), np.cos(th), ox, oy, footprint.x_back,
+        footprint.x_front, footprint.half_width, float(clearance))
     out.setflags(write=False)
     return out
 

@@ -94,20 +94,26 @@ def _beyond(a: float, b: float, limit: float) -> bool:  # pragma: no cover - com
 
 
 @compiled(nogil=False)
-def swept_outside(px: Any, py: Any, c: Any, s: Any, ox: Any, oy: Any, x_back: float,
-                  x_front: float, half_width: float,
+def swept_outside(arc_length: float, f: Any, th: Any, sin: Any, cos: Any, ox: Any, oy: Any,
+                  x_back: float, x_front: float, half_width: float,
                   clearance: float) -> Any:  # pragma: no cover - compiled
-    """The outline points ``(ox, oy)`` (``(P,)``, body frame) moved to each pose of a sweep
-    (``(px, py)`` and ``(c, s)``, the cosine and sine of its heading, ``(S,)``), pose by pose,
-    that lie farther than ``clearance`` from the footprint: ``x = px + c ox - s oy``,
-    ``y = py + s ox + c oy`` (``memory.swept_body_points``' expressions), ``(K, 2)``."""
-    n_s, n_p = px.size, ox.size
+    """The outline points ``(ox, oy)`` (``(P,)``, body frame) at each pose of a sweep, pose by
+    pose, that lie farther than ``clearance`` from the footprint (``(K, 2)``): pose ``i`` is at
+    the fraction ``f[i]`` of the arc of length ``arc_length`` turning by ``th[i]`` (its
+    ``sin``, ``cos``: numpy's), ``memory.swept_body_points``' expressions."""
+    n_s, n_p = f.size, ox.size
     out = np.empty((n_s * n_p, 2))
     k = 0
     for i in range(n_s):
+        arc = arc_length * f[i]
+        if abs(th[i]) < 1e-9:
+            px, py = arc, 0.0
+        else:
+            px, py = arc / th[i] * sin[i], arc / th[i] * (1.0 - cos[i])
+        c, s = cos[i], sin[i]
         for j in range(n_p):
-            x = px[i] + c[i] * ox[j] - s[i] * oy[j]
-            y = py[i] + s[i] * ox[j] + c[i] * oy[j]
+            x = px + c * ox[j] - s * oy[j]
+            y = py + s * ox[j] + c * oy[j]
             if _beyond(x - _clip(x, x_back, x_front), y - _clip(y, -half_width, half_width),
                        clearance):
                 out[k, 0] = x
@@ -370,6 +376,6 @@ def warm_up() -> None:
                            0.1, 63, 0.03, points, 1.0, 0.3, 0.0, 0.0, 1.0, 0.0, -0.1, 0.1, 0.1,
                            0.0, 1.0, 0.0, 0, 0.01, take)[0]
         known_free(grid, ~grid, 0.0, 0.0, 1.0, points, 0.0, 0.0, 1.0, 0.0, marks, scratch)
-    swept_outside(row, row, row, row, row, row, -0.1, 0.1, 0.1, 0.01)
+    swept_outside(1.0, row, row, row, row, frozen_row, frozen_row, -0.1, 0.1, 0.1, 0.01)
 
 warm_up()
