@@ -695,7 +695,8 @@ class ObstacleMemory:
             self._xy, self._time, float(stamp), cfg.duration,
             cfg.radius + cfg.see_through_tolerance, pose.x, pose.y, c, sn, fp.x_back,
             fp.x_front, fp.half_width, self.mount.x)
-        bearing = np.arctan2(ly, lx)  # numpy's (memory_kernels docstring)
+        # numpy's (memory_kernels docstring); a ufunc call costs 10-20 us with cold caches
+        bearing = np.arctan2(ly, lx) if alive.size else _NO_VALUES
         take = cfg.enabled and points.size > 0
         marks, self._xy, self._time, self._error, self._chain = memory_kernels.finish(
             reach, alive, bearing, rng, self._xy, self._time, self._error, self._chain,
@@ -817,6 +818,7 @@ class _Pending(NamedTuple):
 
 
 _NO_POINTS = np.zeros((0, 2))
+_NO_VALUES = np.zeros(0)
 _INT64_END = 2 ** 63
 
 
