@@ -25,6 +25,9 @@ Pure functions (:func:`point_age`, :func:`compose`, :func:`integrate`,
 :func:`toward_footprint`, :func:`motion_consistency_violations`) carry the arithmetic, so it can be
 checked on its own; the point-age and compensation arithmetic itself is written once, over the
 numeric protocol the proofs also evaluate, in :mod:`kachaka_lidar_control.estimation.compensation`.
+The memory's per-scan passes over points are compiled
+(:mod:`kachaka_lidar_control.estimation.memory_kernels`: the same bits as the numpy expressions
+they replaced).
 
 Invariants: time is injected (every method takes the time [s]); nothing reads a clock or draws a
 random number; a non-finite input never enters the track, the memory or the grid; every

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from numba import njit
 
 from kachaka_lidar_control.core.geometry import footprint_distance
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT, LASER_X, LASER_YAW
@@ -448,3 +449,24 @@ def test_the_compiled_swept_outline_is_the_numpy_one_bit_for_bit() -> None:
             got = memory_swept.__wrapped__(v, w, hold, 1.5, 6.0, KACHAKA_FOOTPRINT, spacing,
                                            clearance)
             assert _same_bits(got, want), (v, w, hold)
+
+
+def test_the_compiled_hypot_is_numpys_bit_for_bit() -> None:
+    """What makes ``hypot`` safe to compile (``memory_kernels`` docstring): numba and numpy call
+    the same C library function."""
+    rng = np.random.default_rng(13)
+    a = rng.normal(size=200_000) * rng.choice([1e-300, 1e-3, 1.0, 1e3, 1e300], 200_000)
+    b = rng.normal(size=200_000) * rng.choice([1e-8, 1.0, 1e8], 200_000) * np.abs(a)
+    a[:SPECIAL.size] = SPECIAL
+    b[:SPECIAL.size] = SPECIAL[::-1]
+    with np.errstate(over="ignore"):
+        want = np.hypot(a, b)
+    assert _same_bits(_compiled_hypot(a, b), want)
+
+
+@njit
+def _compiled_hypot(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    out = np.empty(a.size)
+    for i in range(a.size):
+        out[i] = math.hypot(a[i], b[i])
+    return out
