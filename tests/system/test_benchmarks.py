@@ -68,6 +68,17 @@ def test_bench_tick_cost_times_every_stage(tmp_path: Path) -> None:
     assert row["cpu"]["total"]["n"] == 60
 
 
+def test_bench_memory_times_the_memory_the_turn_check_and_the_pose_lookups() -> None:
+    out = _run_benchmark("benchmarks.bench_memory", "--scans", "40")
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in out.splitlines()
+            if line.startswith("| ") and not line.startswith("| part")}
+    assert set(rows) == {"memory", "unobserved", "pose_at", "three", "on_scan"}
+    assert float(rows["memory"][0]) == 1.0  # one update per scan
+    assert float(rows["pose_at"][0]) >= 2.0  # at the scan's stamp and at the command's effect
+    assert float(rows["unobserved"][0]) > 0.0  # scene B turns
+    assert all(float(v) >= 0.0 for cells in rows.values() for v in cells[1:])
+
+
 def test_bench_tick_cost_forced_solver_failure_stays_within_limits(tmp_path: Path) -> None:
     _run_benchmark("benchmarks.bench_tick_cost", "--planners", "reactive", "--rays", "400",
                    "--scans", "40", "--filters", "velocity-fallback",
