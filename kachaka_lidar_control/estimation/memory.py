@@ -666,8 +666,8 @@ class ObstacleMemory:
         cached = self._reach_of
         if cached is not None and cached[0] is scan:
             return cached[1]
-        out = memory_kernels.reach(np.asarray(scan.ranges, dtype=np.float64), scan.range_min,
-                                   scan.range_max)
+        out = memory_kernels.reach(np.ascontiguousarray(scan.ranges, dtype=np.float64),
+                                   scan.range_min, scan.range_max)
         out.setflags(write=False)
         self._reach_of = (scan, out)
         return out
@@ -694,7 +694,7 @@ class ObstacleMemory:
         pts_in = (np.ascontiguousarray(points, dtype=np.float64) if points.size
                   else _NO_POINTS)
         reach, alive, lx, ly, rng = memory_kernels.prepare(
-            np.asarray(scan.ranges, dtype=np.float64), scan.range_min, scan.range_max,
+            np.ascontiguousarray(scan.ranges, dtype=np.float64), scan.range_min, scan.range_max,
             self._xy, self._time, float(stamp), cfg.duration,
             cfg.radius + cfg.see_through_tolerance, pose.x, pose.y, c, sn, fp.x_back,
             fp.x_front, fp.half_width, self.mount.x)
@@ -831,7 +831,7 @@ def ray_reach(ranges: FloatArray, range_min: float, range_max: float) -> FloatAr
 
     ``ranges``: 1-D float64 (a new array is returned; one compiled pass:
     :func:`~kachaka_lidar_control.estimation.memory_kernels.reach`)."""
-    out: FloatArray = memory_kernels.reach(np.asarray(ranges, dtype=np.float64),
+    out: FloatArray = memory_kernels.reach(np.ascontiguousarray(ranges, dtype=np.float64),
                                            float(range_min), float(range_max))
     return out
 
