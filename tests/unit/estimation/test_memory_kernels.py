@@ -307,6 +307,8 @@ def test_points_exactly_as_old_as_the_duration_are_kept_by_both() -> None:
     assert most > 20
 
 
+# Non-finite inputs are the point: numpy's casts of them warn.
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_non_finite_points_poses_and_stamps_give_what_they_gave() -> None:
     rng = np.random.default_rng(8)
     config = MemoryConfig()
@@ -451,6 +453,8 @@ def test_the_compiled_swept_outline_is_the_numpy_one_bit_for_bit() -> None:
             assert _same_bits(got, want), (v, w, hold)
 
 
+# The inputs span 1e-8..1e8 on purpose: some products overflow to inf.
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_the_compiled_hypot_is_numpys_bit_for_bit() -> None:
     """What makes ``hypot`` safe to compile (``memory_kernels`` docstring): numba and numpy call
     the same C library function."""
