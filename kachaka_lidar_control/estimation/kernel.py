@@ -19,37 +19,17 @@ readings; the points come grouped by sector (front, right, left) and in ray orde
 
 from __future__ import annotations
 
-import logging
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
-_LOG = logging.getLogger(__name__)
+# The helper lives in core (the safety kernel compiles with it too and may not import estimation);
+# re-exported for this layer's callers.
+from kachaka_lidar_control.core.jit import compiled as compiled
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
-
-
-def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True) -> Any:
-    """``fn`` compiled by numba, with its machine code cached when there is a place for it.
-
-    numba refuses to cache a function when neither the source's ``__pycache__`` nor the user's
-    cache directory is writable (a read-only install run by a user without a home); the function
-    is then compiled in memory at every start, with a warning, instead of failing the import.
-    ``nogil``: release the GIL while it runs (``@compiled(nogil=False)`` keeps it, for a kernel
-    on the node's scan path, where handing the GIL to another thread can only delay the command).
-    """
-    if fn is None:
-        return lambda f: compiled(f, nogil=nogil)
-    try:
-        return njit(cache=True, nogil=nogil)(fn)
-    except RuntimeError as exc:
-        _LOG.warning("numba cannot cache %s (%s): compiling it at every start",
-                     getattr(fn, "__qualname__", fn), exc)
-        return njit(nogil=nogil)(fn)
 
 
 @compiled

@@ -40,6 +40,7 @@ import casadi
 import numpy as np
 import numpy.typing as npt
 
+from kachaka_lidar_control.core.jit import compiled
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Footprint
 from kachaka_lidar_control.safety.base import FilterResult, clamp_to_box, differs
@@ -130,6 +131,8 @@ class BufferedQP:
         self.h = np.zeros(N_VARS)
         self.g = np.zeros(N_VARS)
         self.a = np.zeros(rows * N_VARS)  # column-major, as casadi stores a dense matrix
+        self._a_columns = self.a.reshape((N_VARS, rows)).T  # the same memory as (rows, 4)
+        self.a_rows = np.zeros((rows, N_VARS))  # row-major: what the monitor multiplies
         self.lba = np.zeros(rows)
         self.uba = np.zeros(rows)
         self.lbx = np.zeros(N_VARS)
@@ -162,14 +165,18 @@ class BufferedQP:
             self.status(casadi.DM(casadi.Sparsity.diag(N_VARS), ones.tolist()), data)
 
     def solve(self, h_diag: FloatArray, data: QPData) -> FloatArray:
-        """Copy ``data`` in, solve, return a copy of the primal solution."""
+        """Copy ``data`` in, solve, return a copy of the primal solution.
+
+        Arrays of ``data`` that are this object's own bound arrays (the filter builds its QP in
+        them: :meth:`VelocityFilter._qp_data`) are not copied; the constraint matrix is always
+        copied into the column-major buffer.
+        """
         self.h[:] = h_diag
-        self.g[:] = data.g
-        self.a[:] = data.a.ravel(order="F")
-        self.lba[:] = data.lba
-        self.uba[:] = data.uba
-        self.lbx[:] = data.lbx
-        self.ubx[:] = data.ubx
+        for mine, given in ((self.g, data.g), (self.lba, data.lba), (self.uba, data.uba),
+                            (self.lbx, data.lbx), (self.ubx, data.ubx)):
+            if given is not mine:
+                mine[:] = given
+        self._a_columns[...] = data.a
         self._trigger()
         return self.x.copy()
 
@@ -252,6 +259,8 @@ class VelocityFilter:
         ww = 2.0 * config.weight_angular ** 2
         self._h_diag = np.array([wv, ww, SLACK_REGULARISATION, SLACK_REGULARISATION])
         self._h = casadi.DM(casadi.Sparsity.diag(N_VARS), self._h_diag.tolist())
+        self._lbx = np.array([limits.min_linear_speed, -limits.max_angular_speed, 0.0, 0.0])
+        self._rollouts: dict[float, RolloutModel] = {}
         self._rollout = RolloutModel(
             horizon=config.horizon,
             decel=limits.emergency_decel,
@@ -307,7 +316,7 @@ class VelocityFilter:
                 return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(),
                                     "latency outside [0, safety.latency]",
                                     detail=f"latency {latency!r} s")
-            rollout = dataclasses.replace(rollout, horizon=latency + self.config.command_hold)
+            rollout = self._rollout_for(latency + self.config.command_hold)
         pts = _as_points(points)
         if pts is None:
             return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(),
@@ -356,6 +365,17 @@ class VelocityFilter:
 
     # -- steps -----------------------------------------------------------------------------------
 
+    def _rollout_for(self, horizon: float) -> RolloutModel:
+        """The roll-out model with ``horizon`` (one per distinct horizon, kept: the node's
+        latencies take few values; the cache is emptied when it grows past 64)."""
+        model = self._rollouts.get(horizon)
+        if model is None:
+            if len(self._rollouts) >= 64:
+                self._rollouts.clear()
+            model = dataclasses.replace(self._rollout, horizon=horizon)
+            self._rollouts[horizon] = model
+        return model
+
     def _usable_dt(self, dt: float, notes: list[str], details: list[str]) -> float:
         # dt == 0 is legitimate (two calls at the same instant): nothing may change then.
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt >= 0.0):
@@ -367,12 +387,19 @@ class VelocityFilter:
     def _qp_data(
         self, u_box: Command, a_rows: FloatArray, b_rows: FloatArray, last: Command, dt: float
     ) -> QPData:
+        """The QP of this call, written into the solver's bound arrays (no allocation; valid
+        until the next call: nothing keeps it beyond ``apply``)."""
         lim, cfg = self.limits, self.config
+        solver = self._solver
+        assert solver is not None  # built in _setup
         k = b_rows.size
-        a = self._a_template.copy()
+        a = solver.a_rows
+        a[...] = self._a_template
         a[:k, :2] = a_rows
-        lba = np.full(self._rows, -np.inf)
-        uba = np.full(self._rows, np.inf)
+        lba = solver.lba
+        uba = solver.uba
+        lba.fill(-np.inf)
+        uba.fill(np.inf)
         lba[:k] = b_rows
         nb = cfg.bins
         # The emergency slacks relax only the bound on the side of zero: they brake, never
@@ -391,19 +418,18 @@ class VelocityFilter:
         a[nb + 1, 3] = 1.0 if last.angular > 0.0 else 0.0     # turning left: relax the lower
         a[nb + 2, 3] = -1.0 if last.angular < 0.0 else 0.0    # turning right: relax the upper
         v_hi = min(lim.max_linear_speed, max(lim.min_linear_speed, v_up))
-        lbx = np.array([lim.min_linear_speed, -lim.max_angular_speed, 0.0, 0.0])
-        ubx = np.array([
-            v_hi,
-            lim.max_angular_speed,
-            (lim.emergency_decel - lim.max_linear_decel) * dt,
-            (lim.emergency_angular_decel - lim.max_angular_accel) * dt,
-        ])
-        g = np.array([
-            -self._h_diag[0] * u_box.linear,
-            -self._h_diag[1] * u_box.angular,
-            cfg.emergency_cost,
-            cfg.emergency_cost,
-        ])
+        lbx = solver.lbx
+        lbx[:] = self._lbx
+        ubx = solver.ubx
+        ubx[0] = v_hi
+        ubx[1] = lim.max_angular_speed
+        ubx[2] = (lim.emergency_decel - lim.max_linear_decel) * dt
+        ubx[3] = (lim.emergency_angular_decel - lim.max_angular_accel) * dt
+        g = solver.g
+        g[0] = -self._h_diag[0] * u_box.linear
+        g[1] = -self._h_diag[1] * u_box.angular
+        g[2] = cfg.emergency_cost
+        g[3] = cfg.emergency_cost
         return QPData(g, a, lba, uba, lbx, ubx, k)
 
     def _solve(self, data: QPData) -> tuple[FloatArray, bool, str]:
@@ -547,13 +573,47 @@ def nominal_feasible(u: Command, a_rows: FloatArray, b_rows: FloatArray, data: Q
     return bool(np.all(a_rows[:, 0] * v + a_rows[:, 1] * w >= b_rows))
 
 
+@compiled(nogil=False)
+def _worst(x: Any, ax: Any, lbx: Any, ubx: Any, lba: Any,
+           uba: Any) -> float:  # pragma: no cover - compiled; tested against numpy's max
+    # numpy's max of (lbx - x, x - ubx, lba - ax, ax - uba): the first NaN wins
+    worst = -np.inf
+    for i in range(x.size):
+        for d in (lbx[i] - x[i], x[i] - ubx[i]):
+            if d != d:
+                return d
+            if d > worst:
+                worst = d
+    for i in range(ax.size):
+        for d in (lba[i] - ax[i], ax[i] - uba[i]):
+            if d != d:
+                return d
+            if d > worst:
+                worst = d
+    return worst
+
+
 def constraint_violation(x: FloatArray, data: QPData) -> float:
-    """Largest violation of the QP's bounds and rows by ``x`` (``inf`` if ``x`` is not finite)."""
-    if x.shape != (N_VARS,) or not np.all(np.isfinite(x)):
+    """Largest violation of the QP's bounds and rows by ``x`` (``inf`` if ``x`` is not finite).
+
+    ``data.a @ x`` is numpy's (the bits the monitor always used); the largest difference is one
+    compiled pass (:func:`_worst`, numpy's ``max`` with its NaN) instead of a concatenation.
+    """
+    if x.shape != (N_VARS,) or not np.isfinite(x).all():
         return math.inf
     ax = data.a @ x
-    worst = np.concatenate((data.lbx - x, x - data.ubx, data.lba - ax, ax - data.uba)).max()
-    return max(float(worst), 0.0)
+    return max(float(_worst(x, ax, data.lbx, data.ubx, data.lba, data.uba)), 0.0)
+
+
+@compiled(nogil=False)
+def _uncertainty_kind(arr: Any) -> int:  # pragma: no cover - compiled; tested against numpy
+    # 0: a value that is negative or not finite; 1: all zero; 2: some positive
+    positive = False
+    for e in arr:
+        if not (math.isfinite(e) and e >= 0.0):
+            return 0
+        positive = positive or e > 0.0
+    return 2 if positive else 1
 
 
 def _as_uncertainty(uncertainty: npt.ArrayLike | None,
@@ -569,11 +629,27 @@ def _as_uncertainty(uncertainty: npt.ArrayLike | None,
         return False, None
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
-    if arr.shape != (n,) or not bool(np.all(np.isfinite(arr) & (arr >= 0.0))):
+    if arr.shape != (n,):
         return False, None
-    if not np.any(arr > 0.0):
+    kind = _uncertainty_kind(arr)
+    if kind == 0:
+        return False, None
+    if kind == 1:
         return True, None
     return True, arr
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) this module's kernels for writable and read-only
+    arrays, at import (no scan waits for the compiler)."""
+    x = np.zeros(N_VARS)
+    rows = np.zeros(3)
+    for arr in (np.zeros(2), np.ones(2)):
+        for writable in (True, False):
+            arr = arr.copy()
+            arr.setflags(write=writable)
+            _uncertainty_kind(arr)
+    _worst(x, rows, x, x, rows, rows)
 
 
 def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:
@@ -589,3 +665,6 @@ def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:
             return np.zeros((0, 2))
         return None
     return arr
+
+
+warm_up()

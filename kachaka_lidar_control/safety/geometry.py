@@ -33,15 +33,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from kachaka_lidar_control.core.geometry import (
-    arc,
-    arc_sweep_distance,
-    footprint_offset,
-)
+from kachaka_lidar_control.core.geometry import arc, arc_sweep_distance
+from kachaka_lidar_control.core.jit import compiled
 from kachaka_lidar_control.core.values import Footprint
 from kachaka_lidar_control.safety import formulas
 
@@ -72,9 +71,10 @@ class PointSet:
     dropped_invalid: int = 0
     slack: FloatArray | None = None
 
-    @property
+    @cached_property
     def lower(self) -> FloatArray:
-        """``(M,)`` lower bound [m] of the true points' footprint distances, ``max(h - e, 0)``."""
+        """``(M,)`` lower bound [m] of the true points' footprint distances, ``max(h - e, 0)``
+        (computed once per set: the bins, the rows and the roll-out check all read it)."""
         if self.slack is None:
             return self.h
         return np.maximum(self.h - self.slack, 0.0)
@@ -85,11 +85,99 @@ class PointSet:
         return np.zeros_like(self.h) if self.slack is None else self.slack
 
 
+@compiled(nogil=False)
+def _largest_where(values: Any, mask: Any) -> float:  # pragma: no cover - compiled
+    # numpy's max of values[mask] (at least one selected): NaN wins
+    top = -np.inf
+    for i in range(values.size):
+        if mask[i]:
+            e = values[i]
+            if e != e:
+                return e
+            if e > top:
+                top = e
+    return top
+
+
+@compiled(nogil=False)  # on the command's path: keeps the GIL (docs/performance.md)
+def _near_kernel(
+    points: Any, err: Any, has_err: bool, radius: float, x_back: float, x_front: float,
+    half_width: float,
+) -> Any:  # pragma: no cover - compiled; judged by point_oracles and its equivalence test
+    n = points.shape[0]
+    finite = np.empty(n, np.bool_)
+    n_finite = 0
+    for i in range(n):
+        ok = math.isfinite(points[i, 0]) and math.isfinite(points[i, 1])
+        finite[i] = ok
+        n_finite += ok
+    # the box test then keeps nothing when an uncertainty is NaN
+    grow = radius + _largest_where(err, finite) if has_err and n_finite > 0 else radius
+    lo_x = x_back - grow
+    hi_x = x_front + grow
+    side = half_width + grow
+    out_p = np.empty((n_finite, 2))
+    out_h = np.empty(n_finite)
+    out_n = np.empty((n_finite, 2))
+    out_e = np.empty(n_finite if has_err else 0)
+    out_lo = np.empty(n_finite)
+    m = 0
+    n_box = 0
+    n_outside = 0
+    for i in range(n):
+        if not finite[i]:
+            continue
+        px = points[i, 0]
+        py = points[i, 1]
+        if not (px >= lo_x and px <= hi_x and abs(py) <= side):
+            continue
+        n_box += 1
+        # the nearest point of the rectangle, per axis (numpy.minimum(numpy.maximum(...)))
+        cx = px if px >= x_back else x_back
+        cx = cx if cx <= x_front else x_front
+        cy = py if py >= -half_width else -half_width
+        cy = cy if cy <= half_width else half_width
+        dx = px - cx
+        dy = py - cy
+        h = math.hypot(dx, dy)
+        if not h > 0.0:
+            continue
+        n_outside += 1
+        e = err[i] if has_err else 0.0
+        if not ((h - e <= radius) if has_err else (h <= radius)):
+            continue
+        out_p[m, 0] = px
+        out_p[m, 1] = py
+        out_h[m] = h
+        out_n[m, 0] = dx / h
+        out_n[m, 1] = dy / h
+        if has_err:
+            out_e[m] = e
+            d = h - e
+            out_lo[m] = d if d >= 0.0 else 0.0
+        else:
+            out_lo[m] = h
+        m += 1
+    return (out_p[:m], out_h[:m], out_n[:m], out_e[:m] if has_err else out_e, out_lo[:m],
+            n_box - n_outside, n - n_finite)
+
+
+_NO_ERR = np.zeros(0)
+
+
 def near_points(
     points: FloatArray, footprint: Footprint, radius: float,
     uncertainty: FloatArray | None = None,
 ) -> PointSet:
     """Keep the finite points outside the footprint whose true point may be within ``radius``.
+
+    One compiled pass over the points (:func:`_near_kernel`): the finite rows, a box test (only
+    points inside the footprint grown by ``radius`` plus the largest uncertainty can be within
+    ``radius`` of it), the footprint offset and distance (``math.hypot``, the bits of
+    ``core.geometry.footprint_distance``) and the normals, in input order. The assurance's
+    point oracles judge this function (so the compiled code), and
+    ``tests/unit/safety/test_safety_compiled_geometry.py`` checks it against the numpy version
+    it replaced, bit for bit.
 
     Args:
         points: ``(N, 2)`` robot-frame points [m]; rows with NaN or inf are dropped.
@@ -101,63 +189,76 @@ def near_points(
     Returns:
         The kept points with distances, outward unit normals and uncertainties.
     """
-    finite_all = bool(np.isfinite(points).all())
-    finite = np.ones(points.shape[0], dtype=bool) if finite_all else np.isfinite(points).all(axis=1)
-    pts = points if finite_all else points[finite]
-    err = None
-    if uncertainty is not None:
-        err = uncertainty if finite_all else uncertainty[finite]
-    n_finite = pts.shape[0]
-    # A cheap box test first: most points of a scan are far away, and only the points inside the
-    # footprint grown by `radius` (plus the largest uncertainty) can be within `radius` of it.
-    grow = radius if err is None or err.size == 0 else radius + float(err.max())
-    px = pts[:, 0]
-    py = pts[:, 1]
-    box = ((px >= footprint.x_back - grow) & (px <= footprint.x_front + grow)
-           & (np.abs(py) <= footprint.half_width + grow))
-    if not box.all():
-        pts = pts[box]
-        err = None if err is None else err[box]
-        px = pts[:, 0]
-        py = pts[:, 1]
-    dx, dy = footprint_offset(px, py, footprint)
-    h = np.hypot(dx, dy)
-    outside = h > 0.0
-    keep = outside & ((h <= radius) if err is None else (h - err <= radius))
-    hk = h[keep]
-    normal = np.empty((hk.size, 2))
-    np.divide(dx[keep], hk, out=normal[:, 0])
-    np.divide(dy[keep], hk, out=normal[:, 1])
-    n_outside = int(np.count_nonzero(outside))
-    return PointSet(
-        points=pts[keep],
-        h=hk,
-        normal=normal,
-        dropped_inside=int(px.size - n_outside),
-        dropped_invalid=int(points.shape[0] - n_finite),
-        slack=None if err is None else err[keep],
-    )
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    has_err = uncertainty is not None
+    err = _NO_ERR if uncertainty is None else np.ascontiguousarray(uncertainty,
+                                                                   dtype=np.float64)
+    kept, h, normal, slack, lower, inside, invalid = _near_kernel(
+        pts, err, has_err, float(radius), float(footprint.x_back), float(footprint.x_front),
+        float(footprint.half_width))
+    out = PointSet(points=kept, h=h, normal=normal, dropped_inside=int(inside),
+                   dropped_invalid=int(invalid), slack=slack if has_err else None)
+    # the kernel computed max(h - e, 0) with numpy.maximum's bits: the property's cache is seeded
+    out.__dict__["lower"] = lower
+    return out
+
+
+@compiled(nogil=False)
+def _closest_kernel(bearing: Any, lower: Any, bins: int,
+                    scale: float) -> Any:  # pragma: no cover - compiled; judged by point_oracles
+    m = bearing.size
+    idx = np.empty(m, np.intp)
+    key = np.empty(m)
+    small = True
+    for i in range(m):
+        k = int((bearing[i] + math.pi) * scale)  # truncation, as numpy's astype(intp)
+        k = k if k <= bins - 1 else bins - 1     # bearing == pi exactly
+        idx[i] = k
+        key[i] = k * 16.0 + lower[i]
+        small = small and lower[i] <= 8.0
+    if small:
+        # Every key of bin k is within [16 k, 16 k + 8]: the stable sort's first element of each
+        # bin is the one with the smallest key, the earliest on a tie; no sort needed.
+        best = np.full(bins, -1, np.intp)
+        for i in range(m):
+            k = idx[i]
+            if best[k] < 0 or key[i] < key[best[k]]:
+                best[k] = i
+        out = np.empty(m, np.intp)
+        n = 0
+        for k in range(bins):
+            if best[k] >= 0:
+                out[n] = best[k]
+                n += 1
+        return out[:n]
+    # Anything else (a lower bound above 8 m): the stable sort itself, as before.
+    order = np.argsort(key, kind="mergesort")
+    out = np.empty(m, np.intp)
+    n = 0
+    for j in range(m):
+        if j == 0 or idx[order[j]] != idx[order[j - 1]]:
+            out[n] = order[j]
+            n += 1
+    return out[:n]
 
 
 def closest_per_bin(near: PointSet, bins: int) -> IntArray:
     """Indices into ``near`` of the possibly closest point (smallest lower bound
-    ``max(h - e, 0)``) of each non-empty bearing bin.
+    ``max(h - e, 0)``) of each non-empty bearing bin, in the order of the bins.
 
-    Bins are ``bins`` equal sectors of the bearing ``atan2(y, x)`` around ``base_link``.
+    Bins are ``bins`` equal sectors of the bearing ``atan2(y, x)`` around ``base_link``. The
+    bearings are numpy's ``arctan2`` (its vectorised ``atan2`` does not round as libm's does, so
+    it is not compiled); the binning is one compiled pass (:func:`_closest_kernel`): the points'
+    order by ``bin * 16 + lower`` (one stable sort, as the numpy version did), its first point in
+    each bin, found without sorting when every lower bound is at most 8 m (the radius of
+    interest is at most 10 m; the sort itself otherwise).
     """
     if near.h.size == 0:
         return np.zeros(0, dtype=np.intp)
     bearing = np.arctan2(near.points[:, 1], near.points[:, 0])
-    idx = ((bearing + math.pi) * (bins / (2.0 * math.pi))).astype(np.intp)
-    np.minimum(idx, bins - 1, out=idx)  # bearing == pi exactly
-    # One sort on (bin, distance): h is below the radius of interest (<= 10 m) < 16, so
-    # bin * 16 + h orders by bin first, then by distance.
-    order = np.argsort(idx * 16.0 + near.lower, kind="stable")
-    sorted_bins = idx[order]
-    first = np.empty(order.size, dtype=bool)
-    first[0] = True
-    np.not_equal(sorted_bins[1:], sorted_bins[:-1], out=first[1:])
-    return np.asarray(order[first], dtype=np.intp)
+    out: IntArray = _closest_kernel(bearing, np.ascontiguousarray(near.lower), int(bins),
+                                    bins / (2.0 * math.pi))
+    return out
 
 
 def barrier_rows(
@@ -171,9 +272,12 @@ def barrier_rows(
         uncertain point (its normal is the estimate's: moving the estimate towards the body along
         its normal keeps it).
     """
+    if select.size == 0:  # what the formulas give on no rows, without their per-call cost
+        return np.zeros((0, 2)), np.zeros(0)
     p = near.points[select]
     n = near.normal[select]
-    a = np.column_stack(formulas.barrier_coefficients(n[:, 0], n[:, 1], p[:, 0], p[:, 1]))
+    a = np.empty((select.size, 2))  # row-major, as numpy.column_stack made it
+    a[:, 0], a[:, 1] = formulas.barrier_coefficients(n[:, 0], n[:, 1], p[:, 0], p[:, 1])
     b = formulas.barrier_rhs(formulas.ARRAY, near.lower[select], gamma, margin)
     return a, b
 
@@ -268,3 +372,25 @@ def rollout_clear(
     required = floor - np.minimum(1e-4, 0.5 * floor)
     worst = float(np.min(dist - required))
     return worst >= 0.0, worst
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels' variants a running node uses, at import.
+
+    The node's points and uncertainties may be read-only arrays (a Scan's) or writable ones (the
+    compensated points, direct callers): distinct numba types, all compiled here, so no scan waits
+    for the compiler.
+    """
+    fp = Footprint(x_back=-0.2, x_front=0.2, half_width=0.2)
+    writable = np.array([[0.5, 0.0], [0.0, 0.3], [np.nan, 0.0], [0.1, 0.0]])
+    read_only = writable.copy()
+    read_only.setflags(write=False)
+    err_w = np.array([0.0, 0.01, 0.0, 0.0])
+    err_r = err_w.copy()
+    err_r.setflags(write=False)
+    for pts in (writable, read_only):
+        for err in (None, err_w, err_r):
+            closest_per_bin(near_points(pts, fp, 1.0, err), 8)
+
+
+warm_up()
