@@ -501,14 +501,12 @@ class VelocityFilter:
 
     def _active_causes(self, x: FloatArray, data: QPData) -> list[str]:
         tol = max(1e-7, 10 * self.config.constraint_tolerance)
-        ax = data.a @ x
-        k = data.rows_used
+        ax = data.a @ x  # numpy's, as the monitor's check
+        obstacle, accel = _causes(x, ax, data.lba, data.uba, data.ubx, data.rows_used,
+                                  self.config.bins, tol)
         out: list[str] = []
-        if np.any(ax[:k] - data.lba[:k] <= tol):
+        if obstacle:
             out.append("obstacle")
-        nb = self.config.bins
-        accel = (ax[nb] - data.lba[nb] <= tol or ax[nb + 1] - data.lba[nb + 1] <= tol
-                 or data.uba[nb + 2] - ax[nb + 2] <= tol or data.ubx[0] - x[0] <= tol)
         if accel:
             out.append("acceleration limit")
         return out
@@ -593,6 +591,20 @@ def _worst(x: Any, ax: Any, lbx: Any, ubx: Any, lba: Any,
     return worst
 
 
+@compiled(nogil=False)
+def _causes(x: Any, ax: Any, lba: Any, uba: Any, ubx: Any, k: int, nb: int,
+            tol: float) -> Any:  # pragma: no cover - compiled; the golden filter outputs test it
+    # (an obstacle row active, an acceleration row or the accelerated speed bound active)
+    obstacle = False
+    for i in range(k):
+        if ax[i] - lba[i] <= tol:
+            obstacle = True
+            break
+    accel = (ax[nb] - lba[nb] <= tol or ax[nb + 1] - lba[nb + 1] <= tol
+             or uba[nb + 2] - ax[nb + 2] <= tol or ubx[0] - x[0] <= tol)
+    return obstacle, accel
+
+
 def constraint_violation(x: FloatArray, data: QPData) -> float:
     """Largest violation of the QP's bounds and rows by ``x`` (``inf`` if ``x`` is not finite).
 
@@ -650,6 +662,7 @@ def warm_up() -> None:
             arr.setflags(write=writable)
             _uncertainty_kind(arr)
     _worst(x, rows, x, x, rows, rows)
+    _causes(x, rows, rows, rows, x, 0, 0, 1e-7)
 
 
 def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:
