@@ -168,15 +168,16 @@ class BufferedQP:
         """Copy ``data`` in, solve, return a copy of the primal solution.
 
         Arrays of ``data`` that are this object's own bound arrays (the filter builds its QP in
-        them: :meth:`VelocityFilter._qp_data`) are not copied; the constraint matrix is always
-        copied into the column-major buffer.
+        them: :meth:`VelocityFilter._qp_data`, which writes the constraint matrix both as
+        :attr:`a_rows` and into the column-major buffer) are not copied.
         """
         self.h[:] = h_diag
         for mine, given in ((self.g, data.g), (self.lba, data.lba), (self.uba, data.uba),
                             (self.lbx, data.lbx), (self.ubx, data.ubx)):
             if given is not mine:
                 mine[:] = given
-        self._a_columns[...] = data.a
+        if data.a is not self.a_rows:  # _qp_data writes both forms; anything else is copied
+            self._a_columns[...] = data.a
         self._trigger()
         return self.x.copy()
 
@@ -225,6 +226,7 @@ class VelocityFilter:
         self.footprint = footprint
         self._clock = clock
         self._solver: BufferedQP | None = None
+        self._checked: tuple[FloatArray | None, FloatArray | None] = (None, None)
         self._setup(limits, config)
 
     @property
@@ -260,6 +262,11 @@ class VelocityFilter:
         self._h_diag = np.array([wv, ww, SLACK_REGULARISATION, SLACK_REGULARISATION])
         self._h = casadi.DM(casadi.Sparsity.diag(N_VARS), self._h_diag.tolist())
         self._lbx = np.array([limits.min_linear_speed, -limits.max_angular_speed, 0.0, 0.0])
+        self._qp_scalars = tuple(float(f) for f in (
+            limits.max_linear_decel, limits.max_linear_accel, limits.max_angular_accel,
+            limits.max_linear_speed, limits.min_linear_speed, limits.max_angular_speed,
+            limits.emergency_decel, limits.emergency_angular_decel, self._h_diag[0],
+            self._h_diag[1]))
         self._rollouts: dict[float, RolloutModel] = {}
         self._rollout = RolloutModel(
             horizon=config.horizon,
@@ -389,47 +396,22 @@ class VelocityFilter:
     ) -> QPData:
         """The QP of this call, written into the solver's bound arrays (no allocation; valid
         until the next call: nothing keeps it beyond ``apply``)."""
-        lim, cfg = self.limits, self.config
+        cfg = self.config
         solver = self._solver
         assert solver is not None  # built in _setup
         k = b_rows.size
-        a = solver.a_rows
-        a[...] = self._a_template
-        a[:k, :2] = a_rows
-        lba = solver.lba
-        uba = solver.uba
-        lba.fill(-np.inf)
-        uba.fill(np.inf)
-        lba[:k] = b_rows
-        nb = cfg.bins
         # The emergency slacks relax only the bound on the side of zero: they brake, never
         # accelerate. Forward (v_last >= 0): v may drop by decel*dt, or more with s_v. Reversing
         # (only with allow_reverse): speeding up backwards is an acceleration; braking towards
-        # zero uses the comfort deceleration (anything harder is the fallback's).
-        if last.linear >= 0.0:
-            lba[nb] = last.linear - lim.max_linear_decel * dt
-            v_up = last.linear + lim.max_linear_accel * dt
-        else:
-            lba[nb] = last.linear - lim.max_linear_accel * dt
-            a[nb, 2] = 0.0
-            v_up = last.linear + lim.max_linear_decel * dt
-        lba[nb + 1] = last.angular - lim.max_angular_accel * dt
-        uba[nb + 2] = last.angular + lim.max_angular_accel * dt
-        a[nb + 1, 3] = 1.0 if last.angular > 0.0 else 0.0     # turning left: relax the lower
-        a[nb + 2, 3] = -1.0 if last.angular < 0.0 else 0.0    # turning right: relax the upper
-        v_hi = min(lim.max_linear_speed, max(lim.min_linear_speed, v_up))
-        lbx = solver.lbx
-        lbx[:] = self._lbx
-        ubx = solver.ubx
-        ubx[0] = v_hi
-        ubx[1] = lim.max_angular_speed
-        ubx[2] = (lim.emergency_decel - lim.max_linear_decel) * dt
-        ubx[3] = (lim.emergency_angular_decel - lim.max_angular_accel) * dt
-        g = solver.g
-        g[0] = -self._h_diag[0] * u_box.linear
-        g[1] = -self._h_diag[1] * u_box.angular
-        g[2] = cfg.emergency_cost
-        g[3] = cfg.emergency_cost
+        # zero uses the comfort deceleration (anything harder is the fallback's). One compiled
+        # pass (:func:`_fill_qp`) writes it, in the row-major matrix and the solver's buffer.
+        # every scalar a float (an int would compile another variant on a scan)
+        _fill_qp(solver.a_rows, solver.a, solver.lba, solver.uba, solver.lbx, solver.ubx,
+                 solver.g, self._a_template, a_rows, b_rows, self._lbx, self.config.bins,
+                 float(last.linear), float(last.angular), float(dt), *self._qp_scalars,
+                 float(u_box.linear), float(u_box.angular), float(cfg.emergency_cost))
+        g, a, lba, uba, lbx, ubx = (solver.g, solver.a_rows, solver.lba, solver.uba,
+                                    solver.lbx, solver.ubx)
         return QPData(g, a, lba, uba, lbx, ubx, k)
 
     def _solve(self, data: QPData) -> tuple[FloatArray, bool, str]:
@@ -461,7 +443,8 @@ class VelocityFilter:
             return False, x, elapsed, "solver over budget", (
                 f"{elapsed * 1e3:.3f} ms > {self.config.solver_budget * 1e3:.3f} ms"
             )
-        violation = constraint_violation(x, data)
+        violation, ax = _violation(x, data)
+        self._checked = (x, ax)  # the causes of this answer read the same a @ x
         if not violation <= self.config.constraint_tolerance:
             # Rare (an infeasible QP, mostly): ask the conic itself why, for the audit trail.
             assert self._solver is not None
@@ -501,7 +484,9 @@ class VelocityFilter:
 
     def _active_causes(self, x: FloatArray, data: QPData) -> list[str]:
         tol = max(1e-7, 10 * self.config.constraint_tolerance)
-        ax = data.a @ x  # numpy's, as the monitor's check
+        checked_x, ax = self._checked
+        if x is not checked_x or ax is None:
+            ax = data.a @ x  # numpy's, as the monitor's check
         obstacle, accel = _causes(x, ax, data.lba, data.uba, data.ubx, data.rows_used,
                                   self.config.bins, tol)
         out: list[str] = []
@@ -572,6 +557,52 @@ def nominal_feasible(u: Command, a_rows: FloatArray, b_rows: FloatArray, data: Q
 
 
 @compiled(nogil=False)
+def _fill_qp(a: Any, a_columns: Any, lba: Any, uba: Any, lbx: Any, ubx: Any, g: Any,
+             template: Any, a_rows: Any, b_rows: Any, lbx_box: Any, nb: int, v_last: float,
+             w_last: float, dt: float, decel: float, accel: float, angular_accel: float,
+             max_v: float, min_v: float, max_w: float, emergency_decel: float,
+             emergency_angular_decel: float, h_v: float, h_w: float, u_v: float, u_w: float,
+             cost: float) -> None:  # pragma: no cover - compiled; the golden outputs test it
+    rows = template.shape[0]
+    k = b_rows.size
+    for i in range(rows):
+        for j in range(4):
+            a[i, j] = template[i, j]
+        lba[i] = -np.inf
+        uba[i] = np.inf
+    for i in range(k):
+        a[i, 0] = a_rows[i, 0]
+        a[i, 1] = a_rows[i, 1]
+        lba[i] = b_rows[i]
+    if v_last >= 0.0:
+        lba[nb] = v_last - decel * dt
+        v_up = v_last + accel * dt
+    else:
+        lba[nb] = v_last - accel * dt
+        a[nb, 2] = 0.0
+        v_up = v_last + decel * dt
+    lba[nb + 1] = w_last - angular_accel * dt
+    uba[nb + 2] = w_last + angular_accel * dt
+    a[nb + 1, 3] = 1.0 if w_last > 0.0 else 0.0     # turning left: relax the lower
+    a[nb + 2, 3] = -1.0 if w_last < 0.0 else 0.0    # turning right: relax the upper
+    # min(max_v, max(min_v, v_up)) with Python's min and max (the first argument on a tie)
+    up = v_up if v_up > min_v else min_v
+    v_hi = up if up < max_v else max_v
+    for j in range(4):
+        lbx[j] = lbx_box[j]
+        for i in range(rows):
+            a_columns[j * rows + i] = a[i, j]  # column-major, as casadi stores a dense matrix
+    ubx[0] = v_hi
+    ubx[1] = max_w
+    ubx[2] = (emergency_decel - decel) * dt
+    ubx[3] = (emergency_angular_decel - angular_accel) * dt
+    g[0] = -h_v * u_v
+    g[1] = -h_w * u_w
+    g[2] = cost
+    g[3] = cost
+
+
+@compiled(nogil=False)
 def _worst(x: Any, ax: Any, lbx: Any, ubx: Any, lba: Any,
            uba: Any) -> float:  # pragma: no cover - compiled; tested against numpy's max
     # numpy's max of (lbx - x, x - ubx, lba - ax, ax - uba): the first NaN wins
@@ -611,10 +642,15 @@ def constraint_violation(x: FloatArray, data: QPData) -> float:
     ``data.a @ x`` is numpy's (the bits the monitor always used); the largest difference is one
     compiled pass (:func:`_worst`, numpy's ``max`` with its NaN) instead of a concatenation.
     """
+    return _violation(x, data)[0]
+
+
+def _violation(x: FloatArray, data: QPData) -> tuple[float, FloatArray | None]:
+    """:func:`constraint_violation` and the ``a @ x`` it used (None when ``x`` is unusable)."""
     if x.shape != (N_VARS,) or not np.isfinite(x).all():
-        return math.inf
+        return math.inf, None
     ax = data.a @ x
-    return max(float(_worst(x, ax, data.lbx, data.ubx, data.lba, data.uba)), 0.0)
+    return max(float(_worst(x, ax, data.lbx, data.ubx, data.lba, data.uba)), 0.0), ax
 
 
 @compiled(nogil=False)
@@ -635,10 +671,13 @@ def _as_uncertainty(uncertainty: npt.ArrayLike | None,
     stops)."""
     if uncertainty is None:
         return True, None
-    try:
-        arr = np.asarray(uncertainty, dtype=np.float64)
-    except (TypeError, ValueError):
-        return False, None
+    if type(uncertainty) is np.ndarray and uncertainty.dtype == np.float64:
+        arr = uncertainty  # what asarray would return (the same object)
+    else:
+        try:
+            arr = np.asarray(uncertainty, dtype=np.float64)
+        except (TypeError, ValueError):
+            return False, None
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
@@ -663,12 +702,18 @@ def warm_up() -> None:
             _uncertainty_kind(arr)
     _worst(x, rows, x, x, rows, rows)
     _causes(x, rows, rows, rows, x, 0, 0, 1e-7)
+    a = np.zeros((3, N_VARS))
+    _fill_qp(a, np.zeros(3 * N_VARS), rows.copy(), rows.copy(), x.copy(), x.copy(), x.copy(),
+             a.copy(), np.zeros((0, 2)), np.zeros(0), x, 0, *([0.0] * 16))
 
 
 def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:
     """The points as an ``(N, 2)`` float array, or None when absent or malformed."""
     if points is None:
         return None
+    if type(points) is np.ndarray and points.dtype == np.float64 and points.ndim == 2 \
+            and points.shape[1] == 2:
+        return points  # what asarray would return (the same object)
     try:
         arr = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError):

@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pytest
 
 from kachaka_lidar_control.core.geometry import footprint_offset
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
@@ -215,6 +214,10 @@ def _calls(seed: int = 43, count: int = 1500) -> list[tuple[Any, ...]]:
             unc = rng.uniform(0.0, 0.02, pts.shape[0]) * (rng.uniform(size=pts.shape[0]) < 0.7)
             if k % 31 == 1:
                 unc[0] = -0.1
+        if k % 7 == 2 and isinstance(pts, np.ndarray):
+            pts.setflags(write=False)  # a Scan's points are read-only
+            if unc is not None:
+                unc.setflags(write=False)
         out.append((k % 2 == 0, nominal, pts, last, dt, k % 53 != 0, latency, unc))
     return out
 
@@ -248,14 +251,14 @@ def test_filter_outputs_equal_those_before_the_change() -> None:
         assert g == w, (k, g, w)
 
 
-@pytest.mark.parametrize("writable", [True, False])
-def test_the_kernels_are_compiled_at_import(writable: bool) -> None:
-    # warm_up compiled the node's variants: calling them adds no signature
-    pts = np.array([[0.5, 0.1], [2.0, 0.0]])
-    pts.setflags(write=writable)
-    before = len(sg._near_kernel.signatures)
-    sg.closest_per_bin(sg.near_points(pts, KACHAKA_FOOTPRINT, 1.0, None), 72)
-    err = np.array([0.01, 0.0])
-    err.setflags(write=writable)
-    sg.near_points(pts, KACHAKA_FOOTPRINT, 1.0, err)
-    assert len(sg._near_kernel.signatures) == before
+KERNELS = (sg._near_kernel, sg._closest_kernel, vfilter._worst,  # (not _largest_where: inlined)
+           vfilter._causes, vfilter._uncertainty_kind, vfilter._fill_qp)
+
+
+def test_no_call_compiles_a_kernel() -> None:
+    # warm_up compiled every variant the filter's calls need at import: 1,500 calls of every
+    # kind (read-only points and uncertainties among them) add no signature
+    before = [len(k.signatures) for k in KERNELS]
+    assert all(before)
+    trace()
+    assert [len(k.signatures) for k in KERNELS] == before
