@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -71,13 +70,16 @@ class PointSet:
     dropped_invalid: int = 0
     slack: FloatArray | None = None
 
-    @cached_property
+    @property
     def lower(self) -> FloatArray:
         """``(M,)`` lower bound [m] of the true points' footprint distances, ``max(h - e, 0)``
-        (computed once per set: the bins, the rows and the roll-out check all read it)."""
-        if self.slack is None:
-            return self.h
-        return np.maximum(self.h - self.slack, 0.0)
+        (computed once per set and kept beside the fields: the bins, the rows and the roll-out
+        check all read it; :func:`near_points` stores the one its kernel computed)."""
+        kept: FloatArray | None = self.__dict__.get("_lower")
+        if kept is None:
+            kept = self.h if self.slack is None else np.maximum(self.h - self.slack, 0.0)
+            self.__dict__["_lower"] = kept  # not a field: equality and repr ignore it
+        return kept
 
     @property
     def uncertainty(self) -> FloatArray:
@@ -198,8 +200,8 @@ def near_points(
         float(footprint.half_width))
     out = PointSet(points=kept, h=h, normal=normal, dropped_inside=int(inside),
                    dropped_invalid=int(invalid), slack=slack if has_err else None)
-    # the kernel computed max(h - e, 0) with numpy.maximum's bits: the property's cache is seeded
-    out.__dict__["lower"] = lower
+    # the kernel computed max(h - e, 0) with numpy.maximum's bits: the property's copy is seeded
+    out.__dict__["_lower"] = lower
     return out
 
 
