@@ -4,6 +4,15 @@ Lives in ``core`` so that every layer may compile its hot loops the same way (th
 per-ray pass, the obstacle memory's marking, the velocity filter's point-wise geometry) without
 importing each other (``safety`` may not import ``estimation``).
 
+The safety formulas (``safety/formulas.py``) are written over :class:`~.numeric.Ops` and are
+proven on z3 terms; a kernel may call them compiled, on scalars, with :data:`~.numeric.ARRAY` as
+their ``ops``: this module teaches numba that object (an opaque value) and its operations with
+numpy's elementwise semantics on one element (``numpy.minimum``: NaN if either operand is NaN,
+else the smaller, the second operand on a tie, which decides the sign of a zero; the same for
+``numpy.maximum``; ``numpy.where``, ``numpy.abs``, ``numpy.logical_and``). A formula compiled so
+runs the text that is proven and gives, row by row, the bits its numpy evaluation gives
+(``tests/unit/core/test_jit.py``).
+
 Invariants: a compiled kernel has IEEE semantics (no ``fastmath``: NaN compares false, no
 reassociation, no fused multiply-add), so it computes the bits its interpreted twin computes with
 the same operations in the same order; its machine code is cached on disk when there is a place
@@ -16,7 +25,18 @@ import logging
 from collections.abc import Callable
 from typing import Any
 
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import (
+    NativeValue,
+    models,
+    overload_method,
+    register_model,
+    typeof_impl,
+    unbox,
+)
+
+from kachaka_lidar_control.core.numeric import ArrayOps
 
 _LOG = logging.getLogger(__name__)
 
@@ -38,3 +58,64 @@ def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True) -> Any
         _LOG.warning("numba cannot cache %s (%s): compiling it at every start",
                      getattr(fn, "__qualname__", fn), exc)
         return njit(nogil=nogil)(fn)
+
+
+# -- ARRAY as the ops of a compiled formula ------------------------------------------------------
+
+
+class ArrayOpsType(types.Opaque):
+    """numba's type of :data:`~kachaka_lidar_control.core.numeric.ARRAY` (it carries no data)."""
+
+    def __init__(self) -> None:
+        super().__init__(name="ArrayOps")
+
+
+ARRAY_OPS_TYPE = ArrayOpsType()
+
+
+@typeof_impl.register(ArrayOps)
+def _typeof_array_ops(val: ArrayOps, c: Any) -> ArrayOpsType:
+    return ARRAY_OPS_TYPE
+
+
+register_model(ArrayOpsType)(models.OpaqueModel)
+
+
+@unbox(ArrayOpsType)
+def _unbox_array_ops(typ: Any, obj: Any, c: Any) -> NativeValue:
+    return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
+
+
+@overload_method(ArrayOpsType, "min")
+def _array_min(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # numpy.minimum on one element
+        return a if (a < b or a != a) else b
+    return impl
+
+
+@overload_method(ArrayOpsType, "max")
+def _array_max(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # numpy.maximum on one element
+        return a if (a > b or a != a) else b
+    return impl
+
+
+@overload_method(ArrayOpsType, "where")
+def _array_where(ops: Any, cond: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, cond: Any, a: Any, b: Any) -> Any:  # numpy.where on one element
+        return a if cond else b
+    return impl
+
+
+@overload_method(ArrayOpsType, "abs")
+def _array_abs(ops: Any, a: Any) -> Any:
+    def impl(ops: Any, a: Any) -> Any:  # numpy.abs on one element
+        return abs(a)
+    return impl
+
+
+@overload_method(ArrayOpsType, "both")
+def _array_both(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # numpy.logical_and on one element
+        return bool(a) and bool(b)
+    return impl

@@ -40,6 +40,7 @@ import numpy.typing as npt
 
 from kachaka_lidar_control.core.geometry import arc, arc_sweep_distance
 from kachaka_lidar_control.core.jit import compiled
+from kachaka_lidar_control.core.numeric import ARRAY
 from kachaka_lidar_control.core.values import Footprint
 from kachaka_lidar_control.safety import formulas
 
@@ -263,10 +264,36 @@ def closest_per_bin(near: PointSet, bins: int) -> IntArray:
     return out
 
 
+# The row formulas themselves, compiled (the text the proofs prove; ARRAY's operations on one
+# element are numpy's: core.jit).
+_barrier_coefficients = compiled(formulas.barrier_coefficients, nogil=False)
+_barrier_rhs = compiled(formulas.barrier_rhs, nogil=False)
+
+
+@compiled(nogil=False)
+def _rows_kernel(ops: Any, points: Any, normal: Any, lower: Any, select: Any, gamma: float,
+                 margin: float) -> Any:  # pragma: no cover - compiled; judged by point_oracles
+    k = select.size
+    a = np.empty((k, 2))
+    b = np.empty(k)
+    for r in range(k):
+        i = select[r]
+        a0, a1 = _barrier_coefficients(normal[i, 0], normal[i, 1], points[i, 0], points[i, 1])
+        a[r, 0] = a0
+        a[r, 1] = a1
+        b[r] = _barrier_rhs(ops, lower[i], gamma, margin)
+    return a, b
+
+
 def barrier_rows(
     near: PointSet, select: IntArray, gamma: float, margin: float
 ) -> tuple[FloatArray, FloatArray]:
     """Barrier rows ``a . u >= b`` of the selected points.
+
+    One compiled pass over the selected points (:func:`_rows_kernel`) evaluating the formulas
+    ``formulas.barrier_coefficients`` and ``formulas.barrier_rhs`` themselves, compiled, with
+    :data:`~kachaka_lidar_control.core.numeric.ARRAY` as ``ops`` (numpy's semantics per element:
+    ``core.jit``), so the rows are the proven text and the bits of its numpy evaluation.
 
     Returns:
         ``a`` of shape ``(K, 2)`` (per ``(v, w)``) and ``b`` of shape ``(K,)``, with
@@ -274,14 +301,12 @@ def barrier_rows(
         uncertain point (its normal is the estimate's: moving the estimate towards the body along
         its normal keeps it).
     """
-    if select.size == 0:  # what the formulas give on no rows, without their per-call cost
+    if select.size == 0:  # what the formulas give on no rows, without a call
         return np.zeros((0, 2)), np.zeros(0)
-    p = near.points[select]
-    n = near.normal[select]
-    a = np.empty((select.size, 2))  # row-major, as numpy.column_stack made it
-    a[:, 0], a[:, 1] = formulas.barrier_coefficients(n[:, 0], n[:, 1], p[:, 0], p[:, 1])
-    b = formulas.barrier_rhs(formulas.ARRAY, near.lower[select], gamma, margin)
-    return a, b
+    out: tuple[FloatArray, FloatArray] = _rows_kernel(
+        ARRAY, near.points, near.normal, near.lower, np.asarray(select, dtype=np.intp),
+        float(gamma), float(margin))
+    return out
 
 
 @dataclass(frozen=True)
@@ -392,7 +417,8 @@ def warm_up() -> None:
     err_r.setflags(write=False)
     for pts in (writable, read_only):
         for err in (None, err_w, err_r):
-            closest_per_bin(near_points(pts, fp, 1.0, err), 8)
+            near = near_points(pts, fp, 1.0, err)
+            barrier_rows(near, closest_per_bin(near, 8), 1.0, 0.05)
 
 
 warm_up()

@@ -251,7 +251,8 @@ def test_filter_outputs_equal_those_before_the_change() -> None:
         assert g == w, (k, g, w)
 
 
-KERNELS = (sg._near_kernel, sg._closest_kernel, vfilter._worst,  # (not _largest_where: inlined)
+# (the kernels called only from other kernels have no signatures of their own)
+KERNELS = (sg._near_kernel, sg._closest_kernel, sg._rows_kernel, vfilter._worst,
            vfilter._causes, vfilter._uncertainty_kind, vfilter._fill_qp)
 
 
