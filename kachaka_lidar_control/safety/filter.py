@@ -103,13 +103,17 @@ def build_conic(solver: str, rows: int) -> casadi.Function:
 
 
 class BufferedQP:
-    """The conic wrapped in a casadi ``Function`` evaluated through a ``FunctionBuffer``.
+    """The conic evaluated through a casadi ``FunctionBuffer``.
 
     A plain ``Function.call`` from Python costs about 90 us for this 4-variable QP, of which the
     solver itself takes about 20 us; the rest is argument conversion. The buffer binds
     preallocated numpy arrays once, so a solve is a copy into them and a trigger (a few us).
-    The buffer gives no solver statistics: the monitor checks every answer against its
-    constraints anyway, and :meth:`status` asks the conic itself when an answer fails.
+    The buffer is the conic's own (no wrapping ``Function`` in between): ``h`` is bound as the
+    four nonzeros of its diagonal sparsity, the initial guesses ``x0``, ``lam_x0`` and
+    ``lam_a0`` as zeros (what the conic assumes when they are not given), so the solver gets the
+    numbers a call gives it. The buffer gives no solver statistics: the monitor checks every
+    answer against its constraints anyway, and :meth:`status` asks the conic itself when an
+    answer fails.
 
     Invariant: the bound arrays are never rebound (only written in place), so the pointers the
     buffer holds stay valid for the object's lifetime.
@@ -118,17 +122,7 @@ class BufferedQP:
     def __init__(self, conic: casadi.Function, rows: int) -> None:
         self.conic = conic
         self.rows = rows
-        h = casadi.MX.sym("h", N_VARS)
-        g = casadi.MX.sym("g", N_VARS)
-        a = casadi.MX.sym("a", rows, N_VARS)
-        lba = casadi.MX.sym("lba", rows)
-        uba = casadi.MX.sym("uba", rows)
-        lbx = casadi.MX.sym("lbx", N_VARS)
-        ubx = casadi.MX.sym("ubx", N_VARS)
-        sol = conic(h=casadi.diag(h), g=g, a=a, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
-        self.function = casadi.Function("velocity_filter_qp", [h, g, a, lba, uba, lbx, ubx],
-                                        [sol["x"]])
-        self.h = np.zeros(N_VARS)
+        self.h = np.zeros(N_VARS)  # the nonzeros of the diagonal Hessian
         self.g = np.zeros(N_VARS)
         self.a = np.zeros(rows * N_VARS)  # column-major, as casadi stores a dense matrix
         self._a_columns = self.a.reshape((N_VARS, rows)).T  # the same memory as (rows, 4)
@@ -141,10 +135,17 @@ class BufferedQP:
         # Typed as Any: casadi's stubs declare a (buffer, size) signature, but the Python
         # binding of 3.8 accepts only (index, memoryview) and takes the size from the view.
         buffer: Any
-        buffer, self._trigger = self.function.buffer()
-        for i, arr in enumerate((self.h, self.g, self.a, self.lba, self.uba, self.lbx, self.ubx)):
+        self._zeros = (np.zeros(N_VARS), np.zeros(N_VARS), np.zeros(rows))  # x0, lam_x0, lam_a0
+        buffer, self._trigger = conic.buffer()
+        bound = (self.h, self.g, self.a, self.lba, self.uba, self.lbx, self.ubx, *self._zeros)
+        for name, arr in zip(("h", "g", "a", "lba", "uba", "lbx", "ubx", "x0", "lam_x0",
+                              "lam_a0"), bound, strict=True):
+            i = conic.index_in(name)
+            if conic.nnz_in(i) != arr.size:
+                raise ValueError(f"conic input {name} has {conic.nnz_in(i)} nonzeros, not "
+                                 f"{arr.size}")
             buffer.set_arg(i, arr.data)
-        buffer.set_res(0, self.x.data)
+        buffer.set_res(conic.index_out("x"), self.x.data)
         self._buffer = buffer
         self._warm_up()
 
