@@ -539,22 +539,30 @@ class VelocityFilter:
                     or abs(last.angular - u.angular) > lim.max_angular_accel * dt + slack)
 
 
-def nominal_feasible(u: Command, a_rows: FloatArray, b_rows: FloatArray, data: QPData) -> bool:
-    """Whether ``(u, 0, 0)`` meets every bound and row of ``data`` exactly (no tolerance).
-
-    Equivalent to ``constraint_violation(x, data) <= 0`` for ``x = (u, 0, 0)``, with scalar
-    checks for the bounds and the three acceleration rows (the slack columns are zero).
-    """
-    v, w = u.linear, u.angular
-    lbx, ubx, lba, uba = data.lbx, data.ubx, data.lba, data.uba
-    nb = lba.size - N_ACCEL_ROWS
+@compiled(nogil=False)
+def _feasible(v: float, w: float, a_rows: Any, b_rows: Any, lbx: Any, ubx: Any, lba: Any,
+              uba: Any) -> bool:  # pragma: no cover - compiled; tested against the full check
+    nb = lba.size - 3
     if not (lbx[0] <= v <= ubx[0] and lbx[1] <= w <= ubx[1]):
         return False
     if not (v >= lba[nb] and w >= lba[nb + 1] and w <= uba[nb + 2]):
         return False
-    if b_rows.size == 0:
-        return True
-    return bool(np.all(a_rows[:, 0] * v + a_rows[:, 1] * w >= b_rows))
+    for i in range(b_rows.size):  # noqa: SIM110 - a loop: numba compiles no all(generator)
+        if not a_rows[i, 0] * v + a_rows[i, 1] * w >= b_rows[i]:
+            return False
+    return True
+
+
+def nominal_feasible(u: Command, a_rows: FloatArray, b_rows: FloatArray, data: QPData) -> bool:
+    """Whether ``(u, 0, 0)`` meets every bound and row of ``data`` exactly (no tolerance).
+
+    Equivalent to ``constraint_violation(x, data) <= 0`` for ``x = (u, 0, 0)``, with scalar
+    checks for the bounds and the three acceleration rows (the slack columns are zero) and one
+    compiled pass over the barrier rows (:func:`_feasible`: ``a0 v + a1 w >= b`` as numpy
+    evaluated it, row by row).
+    """
+    return bool(_feasible(float(u.linear), float(u.angular), a_rows, b_rows, data.lbx,
+                          data.ubx, data.lba, data.uba))
 
 
 @compiled(nogil=False)
@@ -703,6 +711,7 @@ def warm_up() -> None:
             _uncertainty_kind(arr)
     _worst(x, rows, x, x, rows, rows)
     _causes(x, rows, rows, rows, x, 0, 0, 1e-7)
+    _feasible(0.0, 0.0, np.zeros((0, 2)), np.zeros(0), x, x, rows, rows)
     a = np.zeros((3, N_VARS))
     _fill_qp(a, np.zeros(3 * N_VARS), rows.copy(), rows.copy(), x.copy(), x.copy(), x.copy(),
              a.copy(), np.zeros((0, 2)), np.zeros(0), x, 0, *([0.0] * 16))

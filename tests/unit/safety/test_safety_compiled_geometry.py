@@ -253,7 +253,7 @@ def test_filter_outputs_equal_those_before_the_change() -> None:
 
 # (the kernels called only from other kernels have no signatures of their own)
 KERNELS = (sg._near_kernel, sg._closest_kernel, sg._rows_kernel, vfilter._worst,
-           vfilter._causes, vfilter._uncertainty_kind, vfilter._fill_qp)
+           vfilter._causes, vfilter._uncertainty_kind, vfilter._fill_qp, vfilter._feasible)
 
 
 def test_no_call_compiles_a_kernel() -> None:
