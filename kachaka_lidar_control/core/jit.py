@@ -27,6 +27,7 @@ from typing import Any
 
 from numba import njit, types
 from numba.core import cgutils
+from numba.core.imputils import lower_constant
 from numba.extending import (
     NativeValue,
     models,
@@ -84,6 +85,13 @@ register_model(ArrayOpsType)(models.OpaqueModel)
 @unbox(ArrayOpsType)
 def _unbox_array_ops(typ: Any, obj: Any, c: Any) -> NativeValue:
     return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
+
+
+@lower_constant(ArrayOpsType)
+def _constant_array_ops(context: Any, builder: Any, ty: Any, pyval: Any) -> Any:
+    # a kernel names ARRAY as a global (no argument to type on every call: numba's dispatcher
+    # would look an opaque argument up in Python, about 15 us a call)
+    return context.get_dummy_value()
 
 
 @overload_method(ArrayOpsType, "min")

@@ -271,7 +271,7 @@ _barrier_rhs = compiled(formulas.barrier_rhs, nogil=False)
 
 
 @compiled(nogil=False)
-def _rows_kernel(ops: Any, points: Any, normal: Any, lower: Any, select: Any, gamma: float,
+def _rows_kernel(points: Any, normal: Any, lower: Any, select: Any, gamma: float,
                  margin: float) -> Any:  # pragma: no cover - compiled; judged by point_oracles
     k = select.size
     a = np.empty((k, 2))
@@ -281,7 +281,7 @@ def _rows_kernel(ops: Any, points: Any, normal: Any, lower: Any, select: Any, ga
         a0, a1 = _barrier_coefficients(normal[i, 0], normal[i, 1], points[i, 0], points[i, 1])
         a[r, 0] = a0
         a[r, 1] = a1
-        b[r] = _barrier_rhs(ops, lower[i], gamma, margin)
+        b[r] = _barrier_rhs(ARRAY, lower[i], gamma, margin)  # ARRAY: a compile-time constant
     return a, b
 
 
@@ -304,8 +304,8 @@ def barrier_rows(
     if select.size == 0:  # what the formulas give on no rows, without a call
         return np.zeros((0, 2)), np.zeros(0)
     out: tuple[FloatArray, FloatArray] = _rows_kernel(
-        ARRAY, near.points, near.normal, near.lower, np.asarray(select, dtype=np.intp),
-        float(gamma), float(margin))
+        near.points, near.normal, near.lower, np.asarray(select, dtype=np.intp), float(gamma),
+        float(margin))
     return out
 
 
