@@ -42,7 +42,8 @@ from kachaka_lidar_control.core.numeric import ArrayOps
 _LOG = logging.getLogger(__name__)
 
 
-def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True) -> Any:
+def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True,
+             boundscheck: bool = False) -> Any:
     """``fn`` compiled by numba, with its machine code cached when there is a place for it.
 
     numba refuses to cache a function when neither the source's ``__pycache__`` nor the user's
@@ -50,15 +51,18 @@ def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True) -> Any
     is then compiled in memory at every start, with a warning, instead of failing the import.
     ``nogil``: release the GIL while it runs (``@compiled(nogil=False)`` keeps it, for a kernel
     on the node's scan path, where handing the GIL to another thread can only delay the command).
+    ``boundscheck``: every index is checked and one out of range raises ``IndexError`` as numpy
+    would (numba's default reads or writes out of bounds instead); the safety kernels check, so
+    a malformed input fails closed.
     """
     if fn is None:
-        return lambda f: compiled(f, nogil=nogil)
+        return lambda f: compiled(f, nogil=nogil, boundscheck=boundscheck)
     try:
-        return njit(cache=True, nogil=nogil)(fn)
+        return njit(cache=True, nogil=nogil, boundscheck=boundscheck)(fn)
     except RuntimeError as exc:
         _LOG.warning("numba cannot cache %s (%s): compiling it at every start",
                      getattr(fn, "__qualname__", fn), exc)
-        return njit(nogil=nogil)(fn)
+        return njit(nogil=nogil, boundscheck=boundscheck)(fn)
 
 
 # -- ARRAY as the ops of a compiled formula ------------------------------------------------------

@@ -59,6 +59,9 @@ from kachaka_lidar_control.safety.limits import Limits
 _LOG = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
+# Every kernel here keeps the GIL (on the command's path no other thread should run first) and
+# checks its indices (an index out of range raises IndexError, as numpy would: fail closed).
+_kernel = compiled(nogil=False, boundscheck=True)
 
 N_VARS = 4          # v, w, emergency slack on v, emergency slack on w
 N_ACCEL_ROWS = 3    # v + s_v >= lo_v ; w + s_w >= lo_w ; w - s_w <= hi_w
@@ -539,7 +542,7 @@ class VelocityFilter:
                     or abs(last.angular - u.angular) > lim.max_angular_accel * dt + slack)
 
 
-@compiled(nogil=False)
+@_kernel
 def _feasible(v: float, w: float, a_rows: Any, b_rows: Any, lbx: Any, ubx: Any, lba: Any,
               uba: Any) -> bool:  # pragma: no cover - compiled; tested against the full check
     nb = lba.size - 3
@@ -565,7 +568,7 @@ def nominal_feasible(u: Command, a_rows: FloatArray, b_rows: FloatArray, data: Q
                           data.ubx, data.lba, data.uba))
 
 
-@compiled(nogil=False)
+@_kernel
 def _fill_qp(a: Any, a_columns: Any, lba: Any, uba: Any, lbx: Any, ubx: Any, g: Any,
              template: Any, a_rows: Any, b_rows: Any, lbx_box: Any, nb: int, v_last: float,
              w_last: float, dt: float, decel: float, accel: float, angular_accel: float,
@@ -611,7 +614,7 @@ def _fill_qp(a: Any, a_columns: Any, lba: Any, uba: Any, lbx: Any, ubx: Any, g: 
     g[3] = cost
 
 
-@compiled(nogil=False)
+@_kernel
 def _worst(x: Any, ax: Any, lbx: Any, ubx: Any, lba: Any,
            uba: Any) -> float:  # pragma: no cover - compiled; tested against numpy's max
     # numpy's max of (lbx - x, x - ubx, lba - ax, ax - uba): the first NaN wins
@@ -631,7 +634,7 @@ def _worst(x: Any, ax: Any, lbx: Any, ubx: Any, lba: Any,
     return worst
 
 
-@compiled(nogil=False)
+@_kernel
 def _causes(x: Any, ax: Any, lba: Any, uba: Any, ubx: Any, k: int, nb: int,
             tol: float) -> Any:  # pragma: no cover - compiled; the golden filter outputs test it
     # (an obstacle row active, an acceleration row or the accelerated speed bound active)
@@ -662,7 +665,7 @@ def _violation(x: FloatArray, data: QPData) -> tuple[float, FloatArray | None]:
     return max(float(_worst(x, ax, data.lbx, data.ubx, data.lba, data.uba)), 0.0), ax
 
 
-@compiled(nogil=False)
+@_kernel
 def _uncertainty_kind(arr: Any) -> int:  # pragma: no cover - compiled; tested against numpy
     # 0: a value that is negative or not finite; 1: all zero; 2: some positive
     positive = False

@@ -45,6 +45,9 @@ from kachaka_lidar_control.core.values import Footprint
 from kachaka_lidar_control.safety import formulas
 
 FloatArray = npt.NDArray[np.float64]
+# Every kernel here keeps the GIL (on the command's path no other thread should run first) and
+# checks its indices (an index out of range raises IndexError, as numpy would: fail closed).
+_kernel = compiled(nogil=False, boundscheck=True)
 IntArray = npt.NDArray[np.intp]
 
 MAX_CHECK_POSES = 256
@@ -88,7 +91,7 @@ class PointSet:
         return np.zeros_like(self.h) if self.slack is None else self.slack
 
 
-@compiled(nogil=False)
+@_kernel
 def _largest_where(values: Any, mask: Any) -> float:  # pragma: no cover - compiled
     # numpy's max of values[mask] (at least one selected): NaN wins
     top = -np.inf
@@ -102,7 +105,7 @@ def _largest_where(values: Any, mask: Any) -> float:  # pragma: no cover - compi
     return top
 
 
-@compiled(nogil=False)  # on the command's path: keeps the GIL (docs/performance.md)
+@_kernel
 def _near_kernel(
     points: Any, err: Any, has_err: bool, radius: float, x_back: float, x_front: float,
     half_width: float,
@@ -196,6 +199,8 @@ def near_points(
     has_err = uncertainty is not None
     err = _NO_ERR if uncertainty is None else np.ascontiguousarray(uncertainty,
                                                                    dtype=np.float64)
+    if has_err and err.shape != (pts.shape[0],):
+        raise ValueError(f"uncertainty of shape {err.shape} for {pts.shape[0]} points")
     kept, h, normal, slack, lower, inside, invalid = _near_kernel(
         pts, err, has_err, float(radius), float(footprint.x_back), float(footprint.x_front),
         float(footprint.half_width))
@@ -206,7 +211,7 @@ def near_points(
     return out
 
 
-@compiled(nogil=False)
+@_kernel
 def _closest_kernel(bearing: Any, lower: Any, bins: int,
                     scale: float) -> Any:  # pragma: no cover - compiled; judged by point_oracles
     m = bearing.size
@@ -218,7 +223,8 @@ def _closest_kernel(bearing: Any, lower: Any, bins: int,
         k = k if k <= bins - 1 else bins - 1     # bearing == pi exactly
         idx[i] = k
         key[i] = k * 16.0 + lower[i]
-        small = small and lower[i] <= 8.0
+        # (a NaN bearing casts to the most negative integer, as numpy's cast does: sorted)
+        small = small and lower[i] <= 8.0 and k >= 0
     if small:
         # Every key of bin k is within [16 k, 16 k + 8]: the stable sort's first element of each
         # bin is the one with the smallest key, the earliest on a tie; no sort needed.
@@ -234,7 +240,7 @@ def _closest_kernel(bearing: Any, lower: Any, bins: int,
                 out[n] = best[k]
                 n += 1
         return out[:n]
-    # Anything else (a lower bound above 8 m): the stable sort itself, as before.
+    # Anything else (a lower bound above 8 m, a point of no bin): the stable sort itself.
     order = np.argsort(key, kind="mergesort")
     out = np.empty(m, np.intp)
     n = 0
@@ -266,11 +272,11 @@ def closest_per_bin(near: PointSet, bins: int) -> IntArray:
 
 # The row formulas themselves, compiled (the text the proofs prove; ARRAY's operations on one
 # element are numpy's: core.jit).
-_barrier_coefficients = compiled(formulas.barrier_coefficients, nogil=False)
-_barrier_rhs = compiled(formulas.barrier_rhs, nogil=False)
+_barrier_coefficients = _kernel(formulas.barrier_coefficients)
+_barrier_rhs = _kernel(formulas.barrier_rhs)
 
 
-@compiled(nogil=False)
+@_kernel
 def _rows_kernel(points: Any, normal: Any, lower: Any, select: Any, gamma: float,
                  margin: float) -> Any:  # pragma: no cover - compiled; judged by point_oracles
     k = select.size

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import pytest
 
 from kachaka_lidar_control.core.geometry import footprint_offset
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
@@ -73,7 +74,8 @@ def _ref_closest(points: FloatArray, lower: FloatArray, bins: int) -> npt.NDArra
     if lower.size == 0:
         return np.zeros(0, dtype=np.intp)
     bearing = np.arctan2(points[:, 1], points[:, 0])
-    idx = ((bearing + math.pi) * (bins / (2.0 * math.pi))).astype(np.intp)
+    with np.errstate(invalid="ignore"):  # a NaN bearing (a hand-made set) casts as it casts
+        idx = ((bearing + math.pi) * (bins / (2.0 * math.pi))).astype(np.intp)
     np.minimum(idx, bins - 1, out=idx)
     order = np.argsort(idx * 16.0 + lower, kind="stable")
     sorted_bins = idx[order]
@@ -263,3 +265,24 @@ def test_no_call_compiles_a_kernel() -> None:
     assert all(before)
     trace()
     assert [len(k.signatures) for k in KERNELS] == before
+
+
+def test_malformed_inputs_fail_as_numpy_did() -> None:
+    near = sg.near_points(np.array([[0.6, 0.1], [0.1, 0.5], [-0.5, -0.2]]), KACHAKA_FOOTPRINT,
+                          1.0)
+    # an index out of range raises (the kernels check every index), a negative one wraps
+    with pytest.raises(IndexError):
+        sg.barrier_rows(near, np.array([0, 7], dtype=np.intp), 1.0, 0.05)
+    for g, w in zip(sg.barrier_rows(near, np.array([-1, 0], dtype=np.intp), 1.0, 0.05),
+                    _ref_rows(near, np.array([-1, 0], dtype=np.intp), 1.0, 0.05), strict=True):
+        assert _same(g, w)
+    with pytest.raises(ValueError, match="uncertainty of shape"):
+        sg.near_points(near.points, KACHAKA_FOOTPRINT, 1.0, np.zeros(5))
+    # a hand-made set with a NaN point: no bin, as numpy's cast made it (sorted first)
+    odd = sg.PointSet(np.array([[np.nan, 0.0], [0.5, 0.0], [0.0, 0.5]]), np.ones(3),
+                      np.array([[1.0, 0.0]] * 3))
+    assert _same(sg.closest_per_bin(odd, 72), _ref_closest(odd.points, odd.lower, 72))
+    # the QP's rows beyond its size
+    vf = VelocityFilter(Limits(), VelocityFilterConfig(), clock=frozen_clock)
+    with pytest.raises(IndexError):
+        vf._qp_data(Command(), np.zeros((80, 2)), np.zeros(80), Command(), 0.1)
