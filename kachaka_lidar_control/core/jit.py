@@ -5,13 +5,15 @@ per-ray pass, the obstacle memory's marking, the velocity filter's point-wise ge
 importing each other (``safety`` may not import ``estimation``).
 
 The safety formulas (``safety/formulas.py``) are written over :class:`~.numeric.Ops` and are
-proven on z3 terms; a kernel may call them compiled, on scalars, with :data:`~.numeric.ARRAY` as
-their ``ops``: this module teaches numba that object (an opaque value) and its operations with
-numpy's elementwise semantics on one element (``numpy.minimum``: NaN if either operand is NaN,
-else the smaller, the second operand on a tie, which decides the sign of a zero; the same for
-``numpy.maximum``; ``numpy.where``, ``numpy.abs``, ``numpy.logical_and``). A formula compiled so
-runs the text that is proven and gives, row by row, the bits its numpy evaluation gives
-(``tests/unit/core/test_jit.py``).
+proven on z3 terms; a kernel may call them compiled, on scalars, with :data:`~.numeric.ARRAY` or
+:data:`~.numeric.FLOAT` as their ``ops`` (named as globals: compile-time constants): this module
+teaches numba both objects (opaque values) and their operations, ``ARRAY``'s with numpy's
+elementwise semantics on one element (``numpy.minimum``: NaN if either operand is NaN, else the
+smaller, the second operand on a tie, which decides the sign of a zero; the same for
+``numpy.maximum``; ``numpy.where``, ``numpy.abs``, ``numpy.logical_and``), ``FLOAT``'s with
+Python's (``min(a, b)`` is ``a`` unless ``b < a``, ``max`` likewise: NaN and signed zeros as
+Python orders them). A formula compiled so runs the text that is proven and gives the bits its
+numpy or Python evaluation gives (``tests/unit/core/test_jit.py``).
 
 Invariants: a compiled kernel has IEEE semantics (no ``fastmath``: NaN compares false, no
 reassociation, no fused multiply-add), so it computes the bits its interpreted twin computes with
@@ -37,7 +39,7 @@ from numba.extending import (
     unbox,
 )
 
-from kachaka_lidar_control.core.numeric import ArrayOps
+from kachaka_lidar_control.core.numeric import ArrayOps, FloatOps
 
 _LOG = logging.getLogger(__name__)
 
@@ -129,5 +131,71 @@ def _array_abs(ops: Any, a: Any) -> Any:
 @overload_method(ArrayOpsType, "both")
 def _array_both(ops: Any, a: Any, b: Any) -> Any:
     def impl(ops: Any, a: Any, b: Any) -> Any:  # numpy.logical_and on one element
+        return bool(a) and bool(b)
+    return impl
+
+
+# -- FLOAT as the ops of a compiled formula ------------------------------------------------------
+
+
+class FloatOpsType(types.Opaque):
+    """numba's type of :data:`~kachaka_lidar_control.core.numeric.FLOAT` (it carries no data)."""
+
+    def __init__(self) -> None:
+        super().__init__(name="FloatOps")
+
+
+FLOAT_OPS_TYPE = FloatOpsType()
+
+
+@typeof_impl.register(FloatOps)
+def _typeof_float_ops(val: FloatOps, c: Any) -> FloatOpsType:
+    return FLOAT_OPS_TYPE
+
+
+register_model(FloatOpsType)(models.OpaqueModel)
+
+
+@unbox(FloatOpsType)
+def _unbox_float_ops(typ: Any, obj: Any, c: Any) -> NativeValue:
+    return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
+
+
+@lower_constant(FloatOpsType)
+def _constant_float_ops(context: Any, builder: Any, ty: Any, pyval: Any) -> Any:
+    return context.get_dummy_value()
+
+
+@overload_method(FloatOpsType, "min")
+def _float_min(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # Python's min(a, b)
+        return b if b < a else a
+    return impl
+
+
+@overload_method(FloatOpsType, "max")
+def _float_max(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # Python's max(a, b)
+        return b if b > a else a
+    return impl
+
+
+@overload_method(FloatOpsType, "where")
+def _float_where(ops: Any, cond: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, cond: Any, a: Any, b: Any) -> Any:  # a if cond else b
+        return a if cond else b
+    return impl
+
+
+@overload_method(FloatOpsType, "abs")
+def _float_abs(ops: Any, a: Any) -> Any:
+    def impl(ops: Any, a: Any) -> Any:  # Python's abs
+        return abs(a)
+    return impl
+
+
+@overload_method(FloatOpsType, "both")
+def _float_both(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # bool(a) and bool(b)
         return bool(a) and bool(b)
     return impl

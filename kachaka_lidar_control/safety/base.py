@@ -13,9 +13,23 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
+from kachaka_lidar_control.core.jit import compiled
+from kachaka_lidar_control.core.numeric import FLOAT
 from kachaka_lidar_control.core.values import STOP_COMMAND, Command
 from kachaka_lidar_control.safety import formulas
 from kachaka_lidar_control.safety.limits import Limits
+
+# formulas.clip compiled with FLOAT (Python's min and max: core.jit), for the box clamp every
+# command takes (three times per filter call); it keeps the GIL and checks its indices
+_clip = compiled(formulas.clip, nogil=False, boundscheck=True)
+
+
+@compiled(nogil=False, boundscheck=True)
+def _clamp(v: float, w: float, v_lo: float, v_hi: float,
+           w_max: float) -> tuple[float, float]:  # pragma: no cover - compiled; tested
+    v = v if math.isfinite(v) else 0.0
+    w = w if math.isfinite(w) else 0.0
+    return _clip(FLOAT, v, v_lo, v_hi), _clip(FLOAT, w, -w_max, w_max)
 
 
 @dataclass(frozen=True)
@@ -69,12 +83,18 @@ class CommandFilter(Protocol):
 
 
 def clamp_to_box(command: Command, limits: Limits) -> Command:
-    """Clip each component into the speed box (non-finite components become 0)."""
-    v = command.linear if math.isfinite(command.linear) else 0.0
-    w = command.angular if math.isfinite(command.angular) else 0.0
-    v = formulas.clip(formulas.FLOAT, v, limits.min_linear_speed, limits.max_linear_speed)
-    w = formulas.clip(formulas.FLOAT, w, -limits.max_angular_speed, limits.max_angular_speed)
+    """Clip each component into the speed box (non-finite components become 0).
+
+    ``formulas.clip`` with ``FLOAT``, compiled with numba (``core.jit``: Python's ``min`` and
+    ``max``), in one call for both components.
+    """
+    # formulas.clip on Python floats, compiled (the same comparisons, the same bits)
+    v, w = _clamp(float(command.linear), float(command.angular), float(limits.min_linear_speed),
+                  float(limits.max_linear_speed), float(limits.max_angular_speed))
     return Command(v, w)
+
+
+_clamp(0.0, 0.0, 0.0, 1.0, 1.0)  # compiled (or loaded from numba's cache) at import
 
 
 def differs(a: Command, b: Command, tolerance: float = 1e-6) -> bool:

@@ -51,3 +51,21 @@ def test_array_ops_compiled_equal_numpy_elementwise() -> None:
     assert _same(wh, ARRAY.where(c, a, b))
     assert _same(ab, ARRAY.abs(a))
     assert np.array_equal(bo, ARRAY.both(a > 0.0, b > 0.0))
+
+
+@njit(cache=False)
+def _apply_float(ops: Any, a: float, b: float, c: bool) -> Any:
+    return ops.min(a, b), ops.max(a, b), ops.where(c, a, b), ops.abs(a), ops.both(a, b)
+
+
+def test_float_ops_compiled_equal_python() -> None:
+    from kachaka_lidar_control.core.numeric import FLOAT
+
+    for a, b in itertools.product(VALUES, VALUES):
+        for c in (True, False):
+            got = _apply_float(FLOAT, float(a), float(b), c)
+            want = (FLOAT.min(a, b), FLOAT.max(a, b), FLOAT.where(c, a, b), FLOAT.abs(a),
+                    FLOAT.both(a, b))
+            for g, w in zip(got[:4], want[:4], strict=True):
+                assert _same(np.array([g]), np.array([w], dtype=np.float64)), (a, b, c)
+            assert got[4] == want[4]

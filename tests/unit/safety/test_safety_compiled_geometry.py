@@ -29,9 +29,16 @@ import pytest
 from kachaka_lidar_control.core.geometry import footprint_offset
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 from kachaka_lidar_control.core.values import Command, Footprint
-from kachaka_lidar_control.safety import Limits, VelocityFilter, VelocityFilterConfig, formulas
+from kachaka_lidar_control.safety import (
+    Limits,
+    VelocityFilter,
+    VelocityFilterConfig,
+    base,
+    formulas,
+)
 from kachaka_lidar_control.safety import filter as vfilter
 from kachaka_lidar_control.safety import geometry as sg
+from kachaka_lidar_control.safety.base import clamp_to_box
 from kachaka_lidar_control.settings import frozen_clock
 
 FloatArray = npt.NDArray[np.float64]
@@ -100,6 +107,14 @@ def _ref_violation(x: FloatArray, data: vfilter.QPData) -> float:
     return max(float(worst), 0.0)
 
 
+def _ref_clamp(c: Command, limits: Limits) -> Command:
+    v = c.linear if math.isfinite(c.linear) else 0.0
+    w = c.angular if math.isfinite(c.angular) else 0.0
+    v = formulas.clip(formulas.FLOAT, v, limits.min_linear_speed, limits.max_linear_speed)
+    w = formulas.clip(formulas.FLOAT, w, -limits.max_angular_speed, limits.max_angular_speed)
+    return Command(v, w)
+
+
 def _same(a: Any, b: Any) -> bool:
     """Equal arrays of equal shape, float for float, the sign of zero included."""
     if a is None or b is None:
@@ -153,7 +168,7 @@ def test_near_points_bins_and_rows_equal_the_numpy_versions() -> None:
     assert far > 50
 
 
-def test_constraint_violation_and_uncertainty_equal_the_numpy_versions() -> None:
+def test_clamp_violation_and_uncertainty_equal_the_versions_before() -> None:
     vf = VelocityFilter(Limits(), VelocityFilterConfig(), clock=frozen_clock)
     rng = np.random.default_rng(42)
     for k in range(2000):
@@ -170,6 +185,13 @@ def test_constraint_violation_and_uncertainty_equal_the_numpy_versions() -> None
             x = x[:3]
         got, want = vfilter.constraint_violation(x, data), _ref_violation(x, data)
         assert got == want or (math.isnan(got) and math.isnan(want)), k
+    values = (0.0, -0.0, 0.3, -0.3, 1.57, -1.57, 2.0, -2.0, 0.1, math.nan, math.inf, -math.inf)
+    for limits in (Limits(), Limits(allow_reverse=True)):
+        for v in (*values, *rng.uniform(-3.0, 3.0, 50)):
+            for w in (*values, *rng.uniform(-3.0, 3.0, 5)):
+                got, want = clamp_to_box(Command(v, w), limits), _ref_clamp(Command(v, w), limits)
+                assert _same(np.array([got.linear, got.angular]),
+                             np.array([want.linear, want.angular])), (v, w)
     for e in ([], [0.0, 0.0], [0.0, 1e-9], [np.nan, 0.0], [0.1, -0.0], [-1e-300, 0.0],
               [np.inf, 0.0], 0.0, 0.2, [[0.1, 0.1]], ["a", "b"]):
         n = 0 if e == [] else 2
@@ -255,7 +277,8 @@ def test_filter_outputs_equal_those_before_the_change() -> None:
 
 # (the kernels called only from other kernels have no signatures of their own)
 KERNELS = (sg._near_kernel, sg._closest_kernel, sg._rows_kernel, vfilter._worst,
-           vfilter._causes, vfilter._uncertainty_kind, vfilter._fill_qp, vfilter._feasible)
+           vfilter._causes, vfilter._uncertainty_kind, vfilter._fill_qp, vfilter._feasible,
+           base._clamp)
 
 
 def test_no_call_compiles_a_kernel() -> None:
