@@ -79,6 +79,19 @@ def test_bench_closing_times_the_stop_per_scene(tmp_path: Path) -> None:
     assert "observe B" in out
 
 
+def test_bench_filter_scenes_times_the_filter_per_scene() -> None:
+    out = _run_benchmark("benchmarks.bench_filter_scenes", "--scans", "40", "--rounds", "2")
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in out.splitlines()
+            if line.startswith("| ") and not line.startswith("| scene")}
+    assert int(rows["A"][0]) == int(rows["B"][0]) == 40  # 20 calls of each scene, twice
+    assert int(rows["both"][0]) == 80
+    assert float(rows["both"][1]) > 0.0
+    # every call of these scenes solves the QP and is answered by it
+    assert "solver ran" in out
+    assert "fallback" not in out
+    assert "skipped" not in out
+
+
 def test_bench_tick_cost_forced_solver_failure_stays_within_limits(tmp_path: Path) -> None:
     _run_benchmark("benchmarks.bench_tick_cost", "--planners", "reactive", "--rays", "400",
                    "--scans", "40", "--filters", "velocity-fallback",
