@@ -1,0 +1,201 @@
+"""The one way the package compiles a numeric kernel: numba, cached, never fast-math.
+
+Lives in ``core`` so that every layer may compile its hot loops the same way (the estimation's
+per-ray pass, the obstacle memory's marking, the velocity filter's point-wise geometry) without
+importing each other (``safety`` may not import ``estimation``).
+
+The safety formulas (``safety/formulas.py``) are written over :class:`~.numeric.Ops` and are
+proven on z3 terms; a kernel may call them compiled, on scalars, with :data:`~.numeric.ARRAY` or
+:data:`~.numeric.FLOAT` as their ``ops`` (named as globals: compile-time constants): this module
+teaches numba both objects (opaque values) and their operations, ``ARRAY``'s with numpy's
+elementwise semantics on one element (``numpy.minimum``: NaN if either operand is NaN, else the
+smaller, the second operand on a tie, which decides the sign of a zero; the same for
+``numpy.maximum``; ``numpy.where``, ``numpy.abs``, ``numpy.logical_and``), ``FLOAT``'s with
+Python's (``min(a, b)`` is ``a`` unless ``b < a``, ``max`` likewise: NaN and signed zeros as
+Python orders them). A formula compiled so runs the text that is proven and gives the bits its
+numpy or Python evaluation gives (``tests/unit/core/test_jit.py``).
+
+Invariants: a compiled kernel has IEEE semantics (no ``fastmath``: NaN compares false, no
+reassociation, no fused multiply-add), so it computes the bits its interpreted twin computes with
+the same operations in the same order; its machine code is cached on disk when there is a place
+for it; callers compile (or load) their kernels at import (a ``warm_up``), never on a first scan.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+from numba import njit, types
+from numba.core import cgutils
+from numba.core.imputils import lower_constant
+from numba.extending import (
+    NativeValue,
+    models,
+    overload_method,
+    register_model,
+    typeof_impl,
+    unbox,
+)
+
+from kachaka_lidar_control.core.numeric import ArrayOps, FloatOps
+
+_LOG = logging.getLogger(__name__)
+
+
+def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True,
+             boundscheck: bool = False) -> Any:
+    """``fn`` compiled by numba, with its machine code cached when there is a place for it.
+
+    numba refuses to cache a function when neither the source's ``__pycache__`` nor the user's
+    cache directory is writable (a read-only install run by a user without a home); the function
+    is then compiled in memory at every start, with a warning, instead of failing the import.
+    ``nogil``: release the GIL while it runs (``@compiled(nogil=False)`` keeps it, for a kernel
+    on the node's scan path, where handing the GIL to another thread can only delay the command).
+    ``boundscheck``: every index is checked and one out of range raises ``IndexError`` as numpy
+    would (numba's default reads or writes out of bounds instead); the safety kernels check, so
+    a malformed input fails closed.
+    """
+    if fn is None:
+        return lambda f: compiled(f, nogil=nogil, boundscheck=boundscheck)
+    try:
+        return njit(cache=True, nogil=nogil, boundscheck=boundscheck)(fn)
+    except RuntimeError as exc:
+        _LOG.warning("numba cannot cache %s (%s): compiling it at every start",
+                     getattr(fn, "__qualname__", fn), exc)
+        return njit(nogil=nogil, boundscheck=boundscheck)(fn)
+
+
+# -- ARRAY as the ops of a compiled formula ------------------------------------------------------
+
+
+class ArrayOpsType(types.Opaque):
+    """numba's type of :data:`~kachaka_lidar_control.core.numeric.ARRAY` (it carries no data)."""
+
+    def __init__(self) -> None:
+        super().__init__(name="ArrayOps")
+
+
+ARRAY_OPS_TYPE = ArrayOpsType()
+
+
+@typeof_impl.register(ArrayOps)
+def _typeof_array_ops(val: ArrayOps, c: Any) -> ArrayOpsType:
+    return ARRAY_OPS_TYPE
+
+
+register_model(ArrayOpsType)(models.OpaqueModel)
+
+
+@unbox(ArrayOpsType)
+def _unbox_array_ops(typ: Any, obj: Any, c: Any) -> NativeValue:
+    return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
+
+
+@lower_constant(ArrayOpsType)
+def _constant_array_ops(context: Any, builder: Any, ty: Any, pyval: Any) -> Any:
+    # a kernel names ARRAY as a global (no argument to type on every call: numba's dispatcher
+    # would look an opaque argument up in Python, about 15 us a call)
+    return context.get_dummy_value()
+
+
+@overload_method(ArrayOpsType, "min")
+def _array_min(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # numpy.minimum on one element
+        return a if (a < b or a != a) else b
+    return impl
+
+
+@overload_method(ArrayOpsType, "max")
+def _array_max(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # numpy.maximum on one element
+        return a if (a > b or a != a) else b
+    return impl
+
+
+@overload_method(ArrayOpsType, "where")
+def _array_where(ops: Any, cond: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, cond: Any, a: Any, b: Any) -> Any:  # numpy.where on one element
+        return a if cond else b
+    return impl
+
+
+@overload_method(ArrayOpsType, "abs")
+def _array_abs(ops: Any, a: Any) -> Any:
+    def impl(ops: Any, a: Any) -> Any:  # numpy.abs on one element
+        return abs(a)
+    return impl
+
+
+@overload_method(ArrayOpsType, "both")
+def _array_both(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # numpy.logical_and on one element
+        return bool(a) and bool(b)
+    return impl
+
+
+# -- FLOAT as the ops of a compiled formula ------------------------------------------------------
+
+
+class FloatOpsType(types.Opaque):
+    """numba's type of :data:`~kachaka_lidar_control.core.numeric.FLOAT` (it carries no data)."""
+
+    def __init__(self) -> None:
+        super().__init__(name="FloatOps")
+
+
+FLOAT_OPS_TYPE = FloatOpsType()
+
+
+@typeof_impl.register(FloatOps)
+def _typeof_float_ops(val: FloatOps, c: Any) -> FloatOpsType:
+    return FLOAT_OPS_TYPE
+
+
+register_model(FloatOpsType)(models.OpaqueModel)
+
+
+@unbox(FloatOpsType)
+def _unbox_float_ops(typ: Any, obj: Any, c: Any) -> NativeValue:
+    return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
+
+
+@lower_constant(FloatOpsType)
+def _constant_float_ops(context: Any, builder: Any, ty: Any, pyval: Any) -> Any:
+    return context.get_dummy_value()
+
+
+@overload_method(FloatOpsType, "min")
+def _float_min(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # Python's min(a, b)
+        return b if b < a else a
+    return impl
+
+
+@overload_method(FloatOpsType, "max")
+def _float_max(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # Python's max(a, b)
+        return b if b > a else a
+    return impl
+
+
+@overload_method(FloatOpsType, "where")
+def _float_where(ops: Any, cond: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, cond: Any, a: Any, b: Any) -> Any:  # a if cond else b
+        return a if cond else b
+    return impl
+
+
+@overload_method(FloatOpsType, "abs")
+def _float_abs(ops: Any, a: Any) -> Any:
+    def impl(ops: Any, a: Any) -> Any:  # Python's abs
+        return abs(a)
+    return impl
+
+
+@overload_method(FloatOpsType, "both")
+def _float_both(ops: Any, a: Any, b: Any) -> Any:
+    def impl(ops: Any, a: Any, b: Any) -> Any:  # bool(a) and bool(b)
+        return bool(a) and bool(b)
+    return impl
