@@ -40,6 +40,7 @@ import casadi
 import numpy as np
 import numpy.typing as npt
 
+from kachaka_lidar_control.core.jit import compiled
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Footprint
 from kachaka_lidar_control.safety.base import FilterResult, clamp_to_box, differs
@@ -58,6 +59,9 @@ from kachaka_lidar_control.safety.limits import Limits
 _LOG = logging.getLogger(__name__)
 
 FloatArray = npt.NDArray[np.float64]
+# Every kernel here keeps the GIL (on the command's path no other thread should run first) and
+# checks its indices (an index out of range raises IndexError, as numpy would: fail closed).
+_kernel = compiled(nogil=False, boundscheck=True)
 
 N_VARS = 4          # v, w, emergency slack on v, emergency slack on w
 N_ACCEL_ROWS = 3    # v + s_v >= lo_v ; w + s_w >= lo_w ; w - s_w <= hi_w
@@ -102,13 +106,17 @@ def build_conic(solver: str, rows: int) -> casadi.Function:
 
 
 class BufferedQP:
-    """The conic wrapped in a casadi ``Function`` evaluated through a ``FunctionBuffer``.
+    """The conic evaluated through a casadi ``FunctionBuffer``.
 
     A plain ``Function.call`` from Python costs about 90 us for this 4-variable QP, of which the
     solver itself takes about 20 us; the rest is argument conversion. The buffer binds
     preallocated numpy arrays once, so a solve is a copy into them and a trigger (a few us).
-    The buffer gives no solver statistics: the monitor checks every answer against its
-    constraints anyway, and :meth:`status` asks the conic itself when an answer fails.
+    The buffer is the conic's own (no wrapping ``Function`` in between): ``h`` is bound as the
+    four nonzeros of its diagonal sparsity, the initial guesses ``x0``, ``lam_x0`` and
+    ``lam_a0`` as zeros (what the conic assumes when they are not given), so the solver gets the
+    numbers a call gives it. The buffer gives no solver statistics: the monitor checks every
+    answer against its constraints anyway, and :meth:`status` asks the conic itself when an
+    answer fails.
 
     Invariant: the bound arrays are never rebound (only written in place), so the pointers the
     buffer holds stay valid for the object's lifetime.
@@ -117,19 +125,11 @@ class BufferedQP:
     def __init__(self, conic: casadi.Function, rows: int) -> None:
         self.conic = conic
         self.rows = rows
-        h = casadi.MX.sym("h", N_VARS)
-        g = casadi.MX.sym("g", N_VARS)
-        a = casadi.MX.sym("a", rows, N_VARS)
-        lba = casadi.MX.sym("lba", rows)
-        uba = casadi.MX.sym("uba", rows)
-        lbx = casadi.MX.sym("lbx", N_VARS)
-        ubx = casadi.MX.sym("ubx", N_VARS)
-        sol = conic(h=casadi.diag(h), g=g, a=a, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
-        self.function = casadi.Function("velocity_filter_qp", [h, g, a, lba, uba, lbx, ubx],
-                                        [sol["x"]])
-        self.h = np.zeros(N_VARS)
+        self.h = np.zeros(N_VARS)  # the nonzeros of the diagonal Hessian
         self.g = np.zeros(N_VARS)
         self.a = np.zeros(rows * N_VARS)  # column-major, as casadi stores a dense matrix
+        self._a_columns = self.a.reshape((N_VARS, rows)).T  # the same memory as (rows, 4)
+        self.a_rows = np.zeros((rows, N_VARS))  # row-major: what the monitor multiplies
         self.lba = np.zeros(rows)
         self.uba = np.zeros(rows)
         self.lbx = np.zeros(N_VARS)
@@ -138,10 +138,17 @@ class BufferedQP:
         # Typed as Any: casadi's stubs declare a (buffer, size) signature, but the Python
         # binding of 3.8 accepts only (index, memoryview) and takes the size from the view.
         buffer: Any
-        buffer, self._trigger = self.function.buffer()
-        for i, arr in enumerate((self.h, self.g, self.a, self.lba, self.uba, self.lbx, self.ubx)):
+        self._zeros = (np.zeros(N_VARS), np.zeros(N_VARS), np.zeros(rows))  # x0, lam_x0, lam_a0
+        buffer, self._trigger = conic.buffer()
+        bound = (self.h, self.g, self.a, self.lba, self.uba, self.lbx, self.ubx, *self._zeros)
+        for name, arr in zip(("h", "g", "a", "lba", "uba", "lbx", "ubx", "x0", "lam_x0",
+                              "lam_a0"), bound, strict=True):
+            i = conic.index_in(name)
+            if conic.nnz_in(i) != arr.size:
+                raise ValueError(f"conic input {name} has {conic.nnz_in(i)} nonzeros, not "
+                                 f"{arr.size}")
             buffer.set_arg(i, arr.data)
-        buffer.set_res(0, self.x.data)
+        buffer.set_res(conic.index_out("x"), self.x.data)
         self._buffer = buffer
         self._warm_up()
 
@@ -162,14 +169,19 @@ class BufferedQP:
             self.status(casadi.DM(casadi.Sparsity.diag(N_VARS), ones.tolist()), data)
 
     def solve(self, h_diag: FloatArray, data: QPData) -> FloatArray:
-        """Copy ``data`` in, solve, return a copy of the primal solution."""
+        """Copy ``data`` in, solve, return a copy of the primal solution.
+
+        Arrays of ``data`` that are this object's own bound arrays (the filter builds its QP in
+        them: :meth:`VelocityFilter._qp_data`, which writes the constraint matrix both as
+        :attr:`a_rows` and into the column-major buffer) are not copied.
+        """
         self.h[:] = h_diag
-        self.g[:] = data.g
-        self.a[:] = data.a.ravel(order="F")
-        self.lba[:] = data.lba
-        self.uba[:] = data.uba
-        self.lbx[:] = data.lbx
-        self.ubx[:] = data.ubx
+        for mine, given in ((self.g, data.g), (self.lba, data.lba), (self.uba, data.uba),
+                            (self.lbx, data.lbx), (self.ubx, data.ubx)):
+            if given is not mine:
+                mine[:] = given
+        if data.a is not self.a_rows:  # _qp_data writes both forms; anything else is copied
+            self._a_columns[...] = data.a
         self._trigger()
         return self.x.copy()
 
@@ -218,6 +230,7 @@ class VelocityFilter:
         self.footprint = footprint
         self._clock = clock
         self._solver: BufferedQP | None = None
+        self._checked: tuple[FloatArray | None, FloatArray | None] = (None, None)
         self._setup(limits, config)
 
     @property
@@ -252,6 +265,13 @@ class VelocityFilter:
         ww = 2.0 * config.weight_angular ** 2
         self._h_diag = np.array([wv, ww, SLACK_REGULARISATION, SLACK_REGULARISATION])
         self._h = casadi.DM(casadi.Sparsity.diag(N_VARS), self._h_diag.tolist())
+        self._lbx = np.array([limits.min_linear_speed, -limits.max_angular_speed, 0.0, 0.0])
+        self._qp_scalars = tuple(float(f) for f in (
+            limits.max_linear_decel, limits.max_linear_accel, limits.max_angular_accel,
+            limits.max_linear_speed, limits.min_linear_speed, limits.max_angular_speed,
+            limits.emergency_decel, limits.emergency_angular_decel, self._h_diag[0],
+            self._h_diag[1]))
+        self._rollouts: dict[float, RolloutModel] = {}
         self._rollout = RolloutModel(
             horizon=config.horizon,
             decel=limits.emergency_decel,
@@ -307,7 +327,7 @@ class VelocityFilter:
                 return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(),
                                     "latency outside [0, safety.latency]",
                                     detail=f"latency {latency!r} s")
-            rollout = dataclasses.replace(rollout, horizon=latency + self.config.command_hold)
+            rollout = self._rollout_for(latency + self.config.command_hold)
         pts = _as_points(points)
         if pts is None:
             return FilterResult(STOP_COMMAND, "stop", not nominal.is_zero(),
@@ -356,6 +376,17 @@ class VelocityFilter:
 
     # -- steps -----------------------------------------------------------------------------------
 
+    def _rollout_for(self, horizon: float) -> RolloutModel:
+        """The roll-out model with ``horizon`` (one per distinct horizon, kept: the node's
+        latencies take few values; the cache is emptied when it grows past 64)."""
+        model = self._rollouts.get(horizon)
+        if model is None:
+            if len(self._rollouts) >= 64:
+                self._rollouts.clear()
+            model = dataclasses.replace(self._rollout, horizon=horizon)
+            self._rollouts[horizon] = model
+        return model
+
     def _usable_dt(self, dt: float, notes: list[str], details: list[str]) -> float:
         # dt == 0 is legitimate (two calls at the same instant): nothing may change then.
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt >= 0.0):
@@ -367,43 +398,24 @@ class VelocityFilter:
     def _qp_data(
         self, u_box: Command, a_rows: FloatArray, b_rows: FloatArray, last: Command, dt: float
     ) -> QPData:
-        lim, cfg = self.limits, self.config
+        """The QP of this call, written into the solver's bound arrays (no allocation; valid
+        until the next call: nothing keeps it beyond ``apply``)."""
+        cfg = self.config
+        solver = self._solver
+        assert solver is not None  # built in _setup
         k = b_rows.size
-        a = self._a_template.copy()
-        a[:k, :2] = a_rows
-        lba = np.full(self._rows, -np.inf)
-        uba = np.full(self._rows, np.inf)
-        lba[:k] = b_rows
-        nb = cfg.bins
         # The emergency slacks relax only the bound on the side of zero: they brake, never
         # accelerate. Forward (v_last >= 0): v may drop by decel*dt, or more with s_v. Reversing
         # (only with allow_reverse): speeding up backwards is an acceleration; braking towards
-        # zero uses the comfort deceleration (anything harder is the fallback's).
-        if last.linear >= 0.0:
-            lba[nb] = last.linear - lim.max_linear_decel * dt
-            v_up = last.linear + lim.max_linear_accel * dt
-        else:
-            lba[nb] = last.linear - lim.max_linear_accel * dt
-            a[nb, 2] = 0.0
-            v_up = last.linear + lim.max_linear_decel * dt
-        lba[nb + 1] = last.angular - lim.max_angular_accel * dt
-        uba[nb + 2] = last.angular + lim.max_angular_accel * dt
-        a[nb + 1, 3] = 1.0 if last.angular > 0.0 else 0.0     # turning left: relax the lower
-        a[nb + 2, 3] = -1.0 if last.angular < 0.0 else 0.0    # turning right: relax the upper
-        v_hi = min(lim.max_linear_speed, max(lim.min_linear_speed, v_up))
-        lbx = np.array([lim.min_linear_speed, -lim.max_angular_speed, 0.0, 0.0])
-        ubx = np.array([
-            v_hi,
-            lim.max_angular_speed,
-            (lim.emergency_decel - lim.max_linear_decel) * dt,
-            (lim.emergency_angular_decel - lim.max_angular_accel) * dt,
-        ])
-        g = np.array([
-            -self._h_diag[0] * u_box.linear,
-            -self._h_diag[1] * u_box.angular,
-            cfg.emergency_cost,
-            cfg.emergency_cost,
-        ])
+        # zero uses the comfort deceleration (anything harder is the fallback's). One compiled
+        # pass (:func:`_fill_qp`) writes it, in the row-major matrix and the solver's buffer.
+        # every scalar a float (an int would compile another variant on a scan)
+        _fill_qp(solver.a_rows, solver.a, solver.lba, solver.uba, solver.lbx, solver.ubx,
+                 solver.g, self._a_template, a_rows, b_rows, self._lbx, self.config.bins,
+                 float(last.linear), float(last.angular), float(dt), *self._qp_scalars,
+                 float(u_box.linear), float(u_box.angular), float(cfg.emergency_cost))
+        g, a, lba, uba, lbx, ubx = (solver.g, solver.a_rows, solver.lba, solver.uba,
+                                    solver.lbx, solver.ubx)
         return QPData(g, a, lba, uba, lbx, ubx, k)
 
     def _solve(self, data: QPData) -> tuple[FloatArray, bool, str]:
@@ -435,7 +447,8 @@ class VelocityFilter:
             return False, x, elapsed, "solver over budget", (
                 f"{elapsed * 1e3:.3f} ms > {self.config.solver_budget * 1e3:.3f} ms"
             )
-        violation = constraint_violation(x, data)
+        violation, ax = _violation(x, data)
+        self._checked = (x, ax)  # the causes of this answer read the same a @ x
         if not violation <= self.config.constraint_tolerance:
             # Rare (an infeasible QP, mostly): ask the conic itself why, for the audit trail.
             assert self._solver is not None
@@ -475,14 +488,14 @@ class VelocityFilter:
 
     def _active_causes(self, x: FloatArray, data: QPData) -> list[str]:
         tol = max(1e-7, 10 * self.config.constraint_tolerance)
-        ax = data.a @ x
-        k = data.rows_used
+        checked_x, ax = self._checked
+        if x is not checked_x or ax is None:
+            ax = data.a @ x  # numpy's, as the monitor's check
+        obstacle, accel = _causes(x, ax, data.lba, data.uba, data.ubx, data.rows_used,
+                                  self.config.bins, tol)
         out: list[str] = []
-        if np.any(ax[:k] - data.lba[:k] <= tol):
+        if obstacle:
             out.append("obstacle")
-        nb = self.config.bins
-        accel = (ax[nb] - data.lba[nb] <= tol or ax[nb + 1] - data.lba[nb + 1] <= tol
-                 or data.uba[nb + 2] - ax[nb + 2] <= tol or data.ubx[0] - x[0] <= tol)
         if accel:
             out.append("acceleration limit")
         return out
@@ -529,31 +542,138 @@ class VelocityFilter:
                     or abs(last.angular - u.angular) > lim.max_angular_accel * dt + slack)
 
 
-def nominal_feasible(u: Command, a_rows: FloatArray, b_rows: FloatArray, data: QPData) -> bool:
-    """Whether ``(u, 0, 0)`` meets every bound and row of ``data`` exactly (no tolerance).
-
-    Equivalent to ``constraint_violation(x, data) <= 0`` for ``x = (u, 0, 0)``, with scalar
-    checks for the bounds and the three acceleration rows (the slack columns are zero).
-    """
-    v, w = u.linear, u.angular
-    lbx, ubx, lba, uba = data.lbx, data.ubx, data.lba, data.uba
-    nb = lba.size - N_ACCEL_ROWS
+@_kernel
+def _feasible(v: float, w: float, a_rows: Any, b_rows: Any, lbx: Any, ubx: Any, lba: Any,
+              uba: Any) -> bool:  # pragma: no cover - compiled; tested against the full check
+    nb = lba.size - 3
     if not (lbx[0] <= v <= ubx[0] and lbx[1] <= w <= ubx[1]):
         return False
     if not (v >= lba[nb] and w >= lba[nb + 1] and w <= uba[nb + 2]):
         return False
-    if b_rows.size == 0:
-        return True
-    return bool(np.all(a_rows[:, 0] * v + a_rows[:, 1] * w >= b_rows))
+    for i in range(b_rows.size):  # noqa: SIM110 - a loop: numba compiles no all(generator)
+        if not a_rows[i, 0] * v + a_rows[i, 1] * w >= b_rows[i]:
+            return False
+    return True
+
+
+def nominal_feasible(u: Command, a_rows: FloatArray, b_rows: FloatArray, data: QPData) -> bool:
+    """Whether ``(u, 0, 0)`` meets every bound and row of ``data`` exactly (no tolerance).
+
+    Equivalent to ``constraint_violation(x, data) <= 0`` for ``x = (u, 0, 0)``, with scalar
+    checks for the bounds and the three acceleration rows (the slack columns are zero) and one
+    compiled pass over the barrier rows (:func:`_feasible`: ``a0 v + a1 w >= b`` as numpy
+    evaluated it, row by row).
+    """
+    return bool(_feasible(float(u.linear), float(u.angular), a_rows, b_rows, data.lbx,
+                          data.ubx, data.lba, data.uba))
+
+
+@_kernel
+def _fill_qp(a: Any, a_columns: Any, lba: Any, uba: Any, lbx: Any, ubx: Any, g: Any,
+             template: Any, a_rows: Any, b_rows: Any, lbx_box: Any, nb: int, v_last: float,
+             w_last: float, dt: float, decel: float, accel: float, angular_accel: float,
+             max_v: float, min_v: float, max_w: float, emergency_decel: float,
+             emergency_angular_decel: float, h_v: float, h_w: float, u_v: float, u_w: float,
+             cost: float) -> None:  # pragma: no cover - compiled; the golden outputs test it
+    rows = template.shape[0]
+    k = b_rows.size
+    for i in range(rows):
+        for j in range(4):
+            a[i, j] = template[i, j]
+        lba[i] = -np.inf
+        uba[i] = np.inf
+    for i in range(k):
+        a[i, 0] = a_rows[i, 0]
+        a[i, 1] = a_rows[i, 1]
+        lba[i] = b_rows[i]
+    if v_last >= 0.0:
+        lba[nb] = v_last - decel * dt
+        v_up = v_last + accel * dt
+    else:
+        lba[nb] = v_last - accel * dt
+        a[nb, 2] = 0.0
+        v_up = v_last + decel * dt
+    lba[nb + 1] = w_last - angular_accel * dt
+    uba[nb + 2] = w_last + angular_accel * dt
+    a[nb + 1, 3] = 1.0 if w_last > 0.0 else 0.0     # turning left: relax the lower
+    a[nb + 2, 3] = -1.0 if w_last < 0.0 else 0.0    # turning right: relax the upper
+    # min(max_v, max(min_v, v_up)) with Python's min and max (the first argument on a tie)
+    up = v_up if v_up > min_v else min_v
+    v_hi = up if up < max_v else max_v
+    for j in range(4):
+        lbx[j] = lbx_box[j]
+        for i in range(rows):
+            a_columns[j * rows + i] = a[i, j]  # column-major, as casadi stores a dense matrix
+    ubx[0] = v_hi
+    ubx[1] = max_w
+    ubx[2] = (emergency_decel - decel) * dt
+    ubx[3] = (emergency_angular_decel - angular_accel) * dt
+    g[0] = -h_v * u_v
+    g[1] = -h_w * u_w
+    g[2] = cost
+    g[3] = cost
+
+
+@_kernel
+def _worst(x: Any, ax: Any, lbx: Any, ubx: Any, lba: Any,
+           uba: Any) -> float:  # pragma: no cover - compiled; tested against numpy's max
+    # numpy's max of (lbx - x, x - ubx, lba - ax, ax - uba): the first NaN wins
+    worst = -np.inf
+    for i in range(x.size):
+        for d in (lbx[i] - x[i], x[i] - ubx[i]):
+            if d != d:
+                return d
+            if d > worst:
+                worst = d
+    for i in range(ax.size):
+        for d in (lba[i] - ax[i], ax[i] - uba[i]):
+            if d != d:
+                return d
+            if d > worst:
+                worst = d
+    return worst
+
+
+@_kernel
+def _causes(x: Any, ax: Any, lba: Any, uba: Any, ubx: Any, k: int, nb: int,
+            tol: float) -> Any:  # pragma: no cover - compiled; the golden filter outputs test it
+    # (an obstacle row active, an acceleration row or the accelerated speed bound active)
+    obstacle = False
+    for i in range(k):
+        if ax[i] - lba[i] <= tol:
+            obstacle = True
+            break
+    accel = (ax[nb] - lba[nb] <= tol or ax[nb + 1] - lba[nb + 1] <= tol
+             or uba[nb + 2] - ax[nb + 2] <= tol or ubx[0] - x[0] <= tol)
+    return obstacle, accel
 
 
 def constraint_violation(x: FloatArray, data: QPData) -> float:
-    """Largest violation of the QP's bounds and rows by ``x`` (``inf`` if ``x`` is not finite)."""
-    if x.shape != (N_VARS,) or not np.all(np.isfinite(x)):
-        return math.inf
+    """Largest violation of the QP's bounds and rows by ``x`` (``inf`` if ``x`` is not finite).
+
+    ``data.a @ x`` is numpy's (the bits the monitor always used); the largest difference is one
+    compiled pass (:func:`_worst`, numpy's ``max`` with its NaN) instead of a concatenation.
+    """
+    return _violation(x, data)[0]
+
+
+def _violation(x: FloatArray, data: QPData) -> tuple[float, FloatArray | None]:
+    """:func:`constraint_violation` and the ``a @ x`` it used (None when ``x`` is unusable)."""
+    if x.shape != (N_VARS,) or not np.isfinite(x).all():
+        return math.inf, None
     ax = data.a @ x
-    worst = np.concatenate((data.lbx - x, x - data.ubx, data.lba - ax, ax - data.uba)).max()
-    return max(float(worst), 0.0)
+    return max(float(_worst(x, ax, data.lbx, data.ubx, data.lba, data.uba)), 0.0), ax
+
+
+@_kernel
+def _uncertainty_kind(arr: Any) -> int:  # pragma: no cover - compiled; tested against numpy
+    # 0: a value that is negative or not finite; 1: all zero; 2: some positive
+    positive = False
+    for e in arr:
+        if not (math.isfinite(e) and e >= 0.0):
+            return 0
+        positive = positive or e > 0.0
+    return 2 if positive else 1
 
 
 def _as_uncertainty(uncertainty: npt.ArrayLike | None,
@@ -563,23 +683,50 @@ def _as_uncertainty(uncertainty: npt.ArrayLike | None,
     stops)."""
     if uncertainty is None:
         return True, None
-    try:
-        arr = np.asarray(uncertainty, dtype=np.float64)
-    except (TypeError, ValueError):
-        return False, None
+    if type(uncertainty) is np.ndarray and uncertainty.dtype == np.float64:
+        arr = uncertainty  # what asarray would return (the same object)
+    else:
+        try:
+            arr = np.asarray(uncertainty, dtype=np.float64)
+        except (TypeError, ValueError):
+            return False, None
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
-    if arr.shape != (n,) or not bool(np.all(np.isfinite(arr) & (arr >= 0.0))):
+    if arr.shape != (n,):
         return False, None
-    if not np.any(arr > 0.0):
+    kind = _uncertainty_kind(arr)
+    if kind == 0:
+        return False, None
+    if kind == 1:
         return True, None
     return True, arr
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) this module's kernels for writable and read-only
+    arrays, at import (no scan waits for the compiler)."""
+    x = np.zeros(N_VARS)
+    rows = np.zeros(3)
+    for arr in (np.zeros(2), np.ones(2)):
+        for writable in (True, False):
+            arr = arr.copy()
+            arr.setflags(write=writable)
+            _uncertainty_kind(arr)
+    _worst(x, rows, x, x, rows, rows)
+    _causes(x, rows, rows, rows, x, 0, 0, 1e-7)
+    _feasible(0.0, 0.0, np.zeros((0, 2)), np.zeros(0), x, x, rows, rows)
+    a = np.zeros((3, N_VARS))
+    _fill_qp(a, np.zeros(3 * N_VARS), rows.copy(), rows.copy(), x.copy(), x.copy(), x.copy(),
+             a.copy(), np.zeros((0, 2)), np.zeros(0), x, 0, *([0.0] * 16))
 
 
 def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:
     """The points as an ``(N, 2)`` float array, or None when absent or malformed."""
     if points is None:
         return None
+    if type(points) is np.ndarray and points.dtype == np.float64 and points.ndim == 2 \
+            and points.shape[1] == 2:
+        return points  # what asarray would return (the same object)
     try:
         arr = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError):
@@ -589,3 +736,6 @@ def _as_points(points: npt.ArrayLike | None) -> FloatArray | None:
             return np.zeros((0, 2))
         return None
     return arr
+
+
+warm_up()
