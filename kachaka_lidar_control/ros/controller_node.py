@@ -37,6 +37,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -59,6 +60,7 @@ from kachaka_lidar_control.planners import (
     default_registry,
 )
 from kachaka_lidar_control.ros.conversions import (
+    CommandEncoder,
     pose_from_msg,
     scan_from_msg,
     stamp_to_seconds,
@@ -98,6 +100,12 @@ class ControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
+        # The node's clock (ROS time: the system's, or /clock with use_sim_time) read as
+        # Clock.now() reads it, without the Time object it wraps the reading in: about a tenth
+        # of the cost, once per decision (docs/performance.md, "The node's own layer").
+        clock = self.get_clock()
+        self._clock_now: Callable[[], Any] = getattr(
+            getattr(clock, "handle", None), "get_now", clock.now)
         self.registry = default_registry()
         self.binder = ConfigBinder(self, Settings.defaults(self.registry))
         self._bridge = logger_bridge(self)
@@ -106,6 +114,9 @@ class ControllerNode(Node):
         #: only ``cmd_pub``: ``main`` publishes zero Twists on it and exits.
         self.refusal = self._startup_problems()
         self.cmd_pub = self.create_publisher(Twist, settings.node.cmd_vel_topic, 10)
+        # decisions leave as serialized Twists (ros/conversions.py); stops on the way out and
+        # while refusing to start as Twist messages
+        self._encode = CommandEncoder()
         self._audit_sink: JsonlAuditSink | None = None
         self._deferred: list[AuditRecord] | None = None
         if not self.refusal:
@@ -186,7 +197,7 @@ class ControllerNode(Node):
     # -- callbacks -------------------------------------------------------------------------------
 
     def _now(self) -> float:
-        return float(self.get_clock().now().nanoseconds) * 1e-9
+        return float(self._clock_now().nanoseconds) * 1e-9
 
     def _on_scan(self, msg: LaserScan) -> None:
         try:
@@ -219,7 +230,7 @@ class ControllerNode(Node):
                 "supervisor failed on this input; publishing a stop:\n" + traceback.format_exc()
             )
             command = STOP_COMMAND
-        self.cmd_pub.publish(twist_from_command(command))
+        self.cmd_pub.publish(self._encode(command))
         deferred, self._deferred = self._deferred, None
         for record in deferred:
             self._write_record(record)

@@ -53,14 +53,13 @@ import numpy as np
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
 from kachaka_lidar_control.core.values import STOP_COMMAND, Command, Pose2D, Scan, ValidScan
+from kachaka_lidar_control.estimation.kernel import moved_points
 from kachaka_lidar_control.estimation.memory import (
     LaserMount,
     MotionTrack,
     ObstacleMemory,
     TrackPose,
-    compose,
     point_age,
-    relative,
     relative_error,
     swept_body_points,
 )
@@ -449,10 +448,11 @@ class Supervisor:
         self._at_scan = at_scan
         self.watchdog.feed(now)
         self._receipts.append(now)
-        _LOG.debug(
-            "sectors front=%.3f right=%.3f left=%.3f",
-            perception.sectors.front, perception.sectors.right, perception.sectors.left,
-        )
+        if _LOG.isEnabledFor(logging.DEBUG):  # its arguments are not free on the scan path
+            _LOG.debug(
+                "sectors front=%.3f right=%.3f left=%.3f",
+                perception.sectors.front, perception.sectors.right, perception.sectors.left,
+            )
         return self._decide(now, replan=True)
 
     def _observe_closing(self, valid: ValidScan, perception: Perception, at_scan: TrackPose,
@@ -512,7 +512,8 @@ class Supervisor:
         """The machine's state after ``event``: sent now, not at all (a self-transition), or
         at the next :meth:`settle` while decisions are held (see the module docstring)."""
         current = self.machine.state_name
-        target = None if _TARGETS is None else _TARGETS.get((current, event.value))
+        # an Event is a str enum: it hashes and compares as its value, the targets' key
+        target = None if _TARGETS is None else _TARGETS.get((current, event))
         if target is None:  # not declared as expected: the machine decides (and may raise)
             return self.machine.handle(event, context=context)
         if target == current:
@@ -595,14 +596,12 @@ class Supervisor:
         bounds each true point's distance by it (safety/geometry.py, "Uncertain points")."""
         at_scan = self._at_scan if self._at_scan is not None else self.motion.pose_at(
             self._scan_time)
-        current = relative(effect.pose, compose(at_scan.pose, points)) if points.size else points
         error = relative_error(at_scan, effect.error, effect.chain)
-        current_errors = np.full(current.shape[0], error)
         remembered, errors = self.memory.points(effect, before=self._scan_time)
-        if remembered.shape[0] == 0:
-            return current, current_errors
-        return (np.concatenate((current, remembered)),
-                np.concatenate((current_errors, np.asarray(errors, dtype=np.float64))))
+        seen, at = at_scan.pose, effect.pose
+        # one compiled pass: relative(effect, compose(seen, points)), then the remembered points
+        return moved_points(points, (seen.x, seen.y, seen.yaw), (at.x, at.y, at.yaw), error,
+                            remembered, np.asarray(errors, dtype=np.float64))
 
     def _sweeps_unobserved(self, command: Command, effect: TrackPose) -> bool:
         """Whether turning with ``command`` reaches space no ray has covered since start-up."""
