@@ -67,7 +67,7 @@ def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True,
         return njit(nogil=nogil, boundscheck=boundscheck)(fn)
 
 
-# -- ARRAY as the ops of a compiled formula ------------------------------------------------------
+# -- ARRAY and FLOAT as the ops of a compiled formula ---------------------------------------------
 
 
 class ArrayOpsType(types.Opaque):
@@ -77,27 +77,38 @@ class ArrayOpsType(types.Opaque):
         super().__init__(name="ArrayOps")
 
 
+class FloatOpsType(types.Opaque):
+    """numba's type of :data:`~kachaka_lidar_control.core.numeric.FLOAT` (it carries no data)."""
+
+    def __init__(self) -> None:
+        super().__init__(name="FloatOps")
+
+
 ARRAY_OPS_TYPE = ArrayOpsType()
+FLOAT_OPS_TYPE = FloatOpsType()
 
 
-@typeof_impl.register(ArrayOps)
-def _typeof_array_ops(val: ArrayOps, c: Any) -> ArrayOpsType:
-    return ARRAY_OPS_TYPE
+def _register_ops(py_type: type, nb_type: types.Opaque) -> None:
+    """Teach numba that ``py_type``'s instances are ``nb_type``: opaque, no data, a constant.
+
+    (The type classes stay module-level names: numba's cache index refers to them by name.)
+    """
+    typeof_impl.register(py_type)(lambda val, c: nb_type)
+    register_model(type(nb_type))(models.OpaqueModel)
+
+    @unbox(type(nb_type))
+    def _unbox(typ: Any, obj: Any, c: Any) -> NativeValue:
+        return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
+
+    @lower_constant(type(nb_type))
+    def _constant(context: Any, builder: Any, ty: Any, pyval: Any) -> Any:
+        # a kernel names ARRAY or FLOAT as a global (no argument to type on every call: numba's
+        # dispatcher would look an opaque argument up in Python, about 15 us a call)
+        return context.get_dummy_value()
 
 
-register_model(ArrayOpsType)(models.OpaqueModel)
-
-
-@unbox(ArrayOpsType)
-def _unbox_array_ops(typ: Any, obj: Any, c: Any) -> NativeValue:
-    return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
-
-
-@lower_constant(ArrayOpsType)
-def _constant_array_ops(context: Any, builder: Any, ty: Any, pyval: Any) -> Any:
-    # a kernel names ARRAY as a global (no argument to type on every call: numba's dispatcher
-    # would look an opaque argument up in Python, about 15 us a call)
-    return context.get_dummy_value()
+_register_ops(ArrayOps, ARRAY_OPS_TYPE)
+_register_ops(FloatOps, FLOAT_OPS_TYPE)
 
 
 @overload_method(ArrayOpsType, "min")
@@ -114,58 +125,6 @@ def _array_max(ops: Any, a: Any, b: Any) -> Any:
     return impl
 
 
-@overload_method(ArrayOpsType, "where")
-def _array_where(ops: Any, cond: Any, a: Any, b: Any) -> Any:
-    def impl(ops: Any, cond: Any, a: Any, b: Any) -> Any:  # numpy.where on one element
-        return a if cond else b
-    return impl
-
-
-@overload_method(ArrayOpsType, "abs")
-def _array_abs(ops: Any, a: Any) -> Any:
-    def impl(ops: Any, a: Any) -> Any:  # numpy.abs on one element
-        return abs(a)
-    return impl
-
-
-@overload_method(ArrayOpsType, "both")
-def _array_both(ops: Any, a: Any, b: Any) -> Any:
-    def impl(ops: Any, a: Any, b: Any) -> Any:  # numpy.logical_and on one element
-        return bool(a) and bool(b)
-    return impl
-
-
-# -- FLOAT as the ops of a compiled formula ------------------------------------------------------
-
-
-class FloatOpsType(types.Opaque):
-    """numba's type of :data:`~kachaka_lidar_control.core.numeric.FLOAT` (it carries no data)."""
-
-    def __init__(self) -> None:
-        super().__init__(name="FloatOps")
-
-
-FLOAT_OPS_TYPE = FloatOpsType()
-
-
-@typeof_impl.register(FloatOps)
-def _typeof_float_ops(val: FloatOps, c: Any) -> FloatOpsType:
-    return FLOAT_OPS_TYPE
-
-
-register_model(FloatOpsType)(models.OpaqueModel)
-
-
-@unbox(FloatOpsType)
-def _unbox_float_ops(typ: Any, obj: Any, c: Any) -> NativeValue:
-    return NativeValue(c.context.get_dummy_value(), is_error=cgutils.false_bit)
-
-
-@lower_constant(FloatOpsType)
-def _constant_float_ops(context: Any, builder: Any, ty: Any, pyval: Any) -> Any:
-    return context.get_dummy_value()
-
-
 @overload_method(FloatOpsType, "min")
 def _float_min(ops: Any, a: Any, b: Any) -> Any:
     def impl(ops: Any, a: Any, b: Any) -> Any:  # Python's min(a, b)
@@ -180,22 +139,24 @@ def _float_max(ops: Any, a: Any, b: Any) -> Any:
     return impl
 
 
-@overload_method(FloatOpsType, "where")
-def _float_where(ops: Any, cond: Any, a: Any, b: Any) -> Any:
-    def impl(ops: Any, cond: Any, a: Any, b: Any) -> Any:  # a if cond else b
-        return a if cond else b
-    return impl
+# where, abs and both mean the same on one element for both: numpy.where / a if cond else b,
+# numpy.abs / abs, numpy.logical_and / bool(a) and bool(b)
+for _ops_type in (ArrayOpsType, FloatOpsType):
 
+    @overload_method(_ops_type, "where")
+    def _where(ops: Any, cond: Any, a: Any, b: Any) -> Any:
+        def impl(ops: Any, cond: Any, a: Any, b: Any) -> Any:
+            return a if cond else b
+        return impl
 
-@overload_method(FloatOpsType, "abs")
-def _float_abs(ops: Any, a: Any) -> Any:
-    def impl(ops: Any, a: Any) -> Any:  # Python's abs
-        return abs(a)
-    return impl
+    @overload_method(_ops_type, "abs")
+    def _abs(ops: Any, a: Any) -> Any:
+        def impl(ops: Any, a: Any) -> Any:
+            return abs(a)
+        return impl
 
-
-@overload_method(FloatOpsType, "both")
-def _float_both(ops: Any, a: Any, b: Any) -> Any:
-    def impl(ops: Any, a: Any, b: Any) -> Any:  # bool(a) and bool(b)
-        return bool(a) and bool(b)
-    return impl
+    @overload_method(_ops_type, "both")
+    def _both(ops: Any, a: Any, b: Any) -> Any:
+        def impl(ops: Any, a: Any, b: Any) -> Any:
+            return bool(a) and bool(b)
+        return impl
