@@ -58,25 +58,32 @@ class LiveClient:
 
     def wait_for(self, condition: Callable[[LiveClient], bool], timeout: float,
                  feed: Callable[[], None] | None = None) -> bool:
-        """Receive until ``condition(self)`` holds (calling ``feed`` between reads)."""
+        """Receive until ``condition(self)`` holds (calling ``feed`` between reads).
+
+        After each wait every frame already sent is read too, so that the condition judges the
+        newest messages, not ones from feeds long past (a feed makes several messages)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if condition(self):
                 return True
             if feed is not None:
                 feed()
-            self._receive(min(0.1, max(deadline - time.monotonic(), 0.0)))
+            if self._receive(min(0.1, max(deadline - time.monotonic(), 0.0))):
+                for _ in range(1000):
+                    if not self._receive(0.0):
+                        break
         return condition(self)
 
     def json(self, topic: str) -> list[dict[str, Any]]:
         """The JSON messages received on ``topic``."""
         return [json.loads(payload) for _, payload in self.messages.get(topic, [])]
 
-    def _receive(self, timeout: float) -> None:
+    def _receive(self, timeout: float) -> bool:
+        """Read one frame, waiting up to ``timeout`` [s]; False if none came."""
         try:
             frame = self.ws.recv(timeout=max(timeout, 0.0))
         except TimeoutError:
-            return
+            return False
         except ConnectionClosed:
             raise AssertionError("the live view closed the connection") from None
         if isinstance(frame, str):
@@ -86,12 +93,13 @@ class LiveClient:
             elif message.get("op") == "advertise":
                 for channel in message["channels"]:
                     self.channels[channel["topic"]] = channel
-            return
+            return True
         if frame and frame[0] == MESSAGE_DATA:
             subscription, log_time = struct.unpack_from("<IQ", frame, 1)
             topic = self._by_subscription.get(subscription)
             if topic is not None:
                 self.messages[topic].append((log_time, bytes(frame[13:])))
+        return True
 
     def close(self) -> None:
         """Close the connection."""

@@ -4,6 +4,7 @@ reach the control loop (the port taken, an observer that raises)."""
 from __future__ import annotations
 
 import logging
+import math
 import socket
 import time
 from collections.abc import Iterator
@@ -68,10 +69,15 @@ def test_streams_what_the_supervisor_decides(supervisor: Supervisor, view: LiveV
     front[0] = 0.2      # now a front blocked at 0.2 m, sides clear: the machine stops
     wanted = ("/scan", "/footprint", "/sectors", "/sectors/arcs", "/supervisor/state",
               "/command", "/path", "/tf", "/audit")
-    assert client.wait_for(
-        lambda c: all(c.messages.get(t) for t in wanted) and last_state(c) == "STOP"
-        and c.json("/sectors")[-1]["front"]["class"] == "blocked", 15.0, feed), \
-        sorted(client.messages)
+
+    def stopped(c: LiveClient) -> bool:  # the filtered front distance takes a few scans
+        front_sector = c.json("/sectors")[-1]["front"] if c.messages.get("/sectors") else {}
+        return (all(c.messages.get(t) for t in wanted) and last_state(c) == "STOP"
+                and front_sector.get("class") == "blocked"
+                and abs(front_sector.get("distance", math.inf) - 0.2) <= 0.05)
+
+    assert client.wait_for(stopped, 15.0, feed), (sorted(client.messages),
+                                                  client.json("/sectors")[-1:])
     state = client.json("/supervisor/state")[-1]
     assert state["state"] == supervisor.state == "STOP"
     sectors = client.json("/sectors")[-1]
