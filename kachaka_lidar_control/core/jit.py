@@ -59,12 +59,57 @@ def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True,
     """
     if fn is None:
         return lambda f: compiled(f, nogil=nogil, boundscheck=boundscheck)
+    name = getattr(fn, "__qualname__", repr(fn))
     try:
-        return njit(cache=True, nogil=nogil, boundscheck=boundscheck)(fn)
+        dispatcher = njit(cache=True, nogil=nogil, boundscheck=boundscheck)(fn)
     except RuntimeError as exc:
-        _LOG.warning("numba cannot cache %s (%s): compiling it at every start",
-                     getattr(fn, "__qualname__", fn), exc)
+        _LOG.warning("numba cannot cache %s (%s): compiling it at every start", name, exc)
         return njit(nogil=nogil, boundscheck=boundscheck)(fn)
+    cache = getattr(dispatcher, "_cache", None)
+    if cache is not None and hasattr(cache, "load_overload") and hasattr(cache, "flush"):
+        dispatcher._cache = _ReadableCache(cache, name)  # type: ignore[attr-defined]
+    return dispatcher
+
+
+class _ReadableCache:
+    """numba's on-disk cache of one kernel, whose unreadable files are rebuilt, not raised.
+
+    numba unpickles a kernel's index (``.nbi``) and machine code (``.nbc``) and lets any error
+    through: a damaged file, or an index written by an older version of this package that names
+    a class since renamed, would fail the import of the module, and with it the node's start.
+    Here such an error is one warning; the index is emptied (numba's own ``flush``), the kernel
+    compiled again and its code written anew, so the next start loads it. Every other call goes
+    to numba's cache unchanged (``tests/unit/core/test_jit_cache.py``).
+    """
+
+    def __init__(self, inner: Any, name: str) -> None:
+        self._inner = inner
+        self._name = name
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        try:
+            return self._inner.load_overload(sig, target_context)
+        except Exception as exc:  # whatever the unpickling raises
+            _LOG.warning("numba's cached code of %s cannot be read (%s: %s): compiling it "
+                         "again and rewriting the cache", self._name, type(exc).__name__, exc)
+            try:
+                self._inner.flush()
+            except OSError as err:
+                _LOG.warning("numba's cache of %s cannot be rewritten (%s): compiling it at "
+                             "every start", self._name, err)
+                self._inner.disable()
+            return None
+
+    def save_overload(self, sig: Any, data: Any) -> None:
+        try:
+            self._inner.save_overload(sig, data)
+        except Exception as exc:  # the kernel runs; only its cache is lost
+            _LOG.warning("numba cannot cache %s (%s: %s): compiling it at every start",
+                         self._name, type(exc).__name__, exc)
+            self._inner.disable()
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(self._inner, attr)
 
 
 # -- ARRAY and FLOAT as the ops of a compiled formula ---------------------------------------------
