@@ -52,6 +52,7 @@ import numpy.typing as npt
 
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.values import Footprint, ValidScan
+from kachaka_lidar_control.estimation import memory_kernels
 from kachaka_lidar_control.estimation.kernel import compiled
 from kachaka_lidar_control.estimation.memory import LaserMount, TrackPose, relative_error
 
@@ -170,25 +171,6 @@ def _clearance(x: float, y: float, x_back: float, x_front: float,
     return math.hypot(dx, dy)
 
 
-@compiled(nogil=False)
-def _reach(ranges: Any, range_min: float, range_max: float) -> Any:  # pragma: no cover
-    """``memory.ray_reach``: each reading when valid, ``range_max`` for ``+inf``, ``range_min``
-    for a too-close one (``-inf`` or in ``(0, range_min)``), else 0."""
-    reach = np.zeros(ranges.size)
-    for i in range(ranges.size):
-        r = ranges[i]
-        if r == np.inf:
-            reach[i] = range_max
-        elif r == -np.inf:
-            reach[i] = range_min
-        elif math.isfinite(r):
-            if r >= range_min and r <= range_max:
-                reach[i] = r
-            elif r > 0.0 and r < range_min:
-                reach[i] = range_min
-    return reach
-
-
 @compiled(nogil=False)  # on the command's path: keeps the GIL (docs/performance.md)
 def _take(points: Any, ranges: Any, range_min: float, range_max: float, x: float, y: float,
           c: float, s: float, judged: bool, within: float, x_back: float, x_front: float,
@@ -196,14 +178,14 @@ def _take(points: Any, ranges: Any, range_min: float, range_max: float, x: float
           laser_x: float) -> Any:  # pragma: no cover - compiled
     """One pass over a scan: what is kept of it as a reference, and its points near the body.
 
-    Returns ``(world, reach, near)``: the finite rows of ``points`` placed at the pose
-    ``(x, y)`` of heading cosine ``c`` and sine ``s`` (``memory.compose``'s arithmetic); each
-    ray's reach (``memory.ray_reach``'s cases); and when ``judged``, the finite points within
-    ``within`` [m] of the footprint as the rows of ``near`` (``(5, K)``): x, y, footprint
-    distance, and position in the reference's ``base_link`` (pose ``(x0, y0)``, heading cosine
-    and sine ``c0``, ``s0``) relative to the laser (``x - laser_x``, ``y``): ``compose``,
-    ``relative`` and ``footprint_distance`` of estimation/memory.py and core/geometry.py,
-    operation for operation (``K`` 0 when not ``judged``).
+    Returns ``(world, reach, near)``: the finite rows of ``points`` placed at the pose ``(x, y)`` of
+    heading cosine ``c`` and sine ``s`` (``memory.compose``'s arithmetic); each ray's reach
+    (``memory_kernels.reach``, the memory's own); and when ``judged``, the finite points within
+    ``within`` [m] of the footprint as the rows of ``near`` (``(5, K)``): x, y, footprint distance,
+    and position in the reference's ``base_link`` (pose ``(x0, y0)``, heading cosine and sine
+    ``c0``, ``s0``) relative to the laser (``x - laser_x``, ``y``): ``compose``, ``relative`` and
+    ``footprint_distance`` of estimation/memory.py and core/geometry.py, operation for operation
+    (``K`` 0 when not ``judged``).
     """
     m = points.shape[0]
     finite = np.empty(m, dtype=np.bool_)
@@ -225,7 +207,7 @@ def _take(points: Any, ranges: Any, range_min: float, range_max: float, x: float
         if judged:
             dist[i] = _clearance(px, py, x_back, x_front, half_width)
             k += dist[i] <= within
-    reach = _reach(ranges, range_min, range_max)
+    reach = memory_kernels.reach(ranges, range_min, range_max)  # what the memory reads
     near = np.empty((5, k))
     j = 0
     for i in range(m if k else 0):
