@@ -11,7 +11,7 @@ OUT ?= demo-output
 $(STAMP): pyproject.toml setup.py setup.cfg
 	$(PYTHON) -m venv $(VENV)
 	@echo "installing the package and its dependencies into $(VENV) (log: $(VENV)/install.log)"
-	$(BIN)/python -m pip install --disable-pip-version-check -e '.[dev]' > $(VENV)/install.log 2>&1 \
+	$(BIN)/python -m pip install --disable-pip-version-check -e '.[dev,ros]' > $(VENV)/install.log 2>&1 \
 		|| { tail -n 50 $(VENV)/install.log; exit 1; }
 	touch $(STAMP)
 

@@ -47,6 +47,7 @@ from kachaka_lidar_control.commands.console import out as _say
 from kachaka_lidar_control.commands.progress import Progress
 from kachaka_lidar_control.core.values import Pose2D
 from kachaka_lidar_control.planners import default_registry
+from kachaka_lidar_control.ros.available import missing_ros
 from kachaka_lidar_control.ros.isolation import ensure_isolated_env
 from kachaka_lidar_control.runners.summary import RunSummary, summarize
 from kachaka_lidar_control.sim.catalogue import load_world
@@ -236,6 +237,10 @@ def run(args: argparse.Namespace) -> int:
     checked = _check_args(args)
     if isinstance(checked, str):
         _say(f"kachaka-lidar demo: {checked}")
+        return 2
+    no_ros = missing_ros("the demo (the simulator and the controller as ROS 2 nodes)")
+    if no_ros is not None:
+        _say(f"kachaka-lidar demo: {no_ros}")
         return 2
     world, world_spec = checked
     out = Path(args.out).resolve()

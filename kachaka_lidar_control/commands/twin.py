@@ -31,6 +31,7 @@ from typing import Any
 from kachaka_lidar_control.commands.console import err as _err
 from kachaka_lidar_control.grpc.twin import Twin, TwinConfig, parse_address, serve
 from kachaka_lidar_control.live import LiveConfig, LiveView
+from kachaka_lidar_control.ros.available import missing_ros
 from kachaka_lidar_control.sim.catalogue import load_world
 from kachaka_lidar_control.sim.engines import ENGINES
 from kachaka_lidar_control.sim.world import DEFAULT_WORLD, WorldError
@@ -79,6 +80,10 @@ def run(args: argparse.Namespace) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     if not 0 <= args.live_port <= 65535:
         _err(f"kachaka-lidar twin: --live-port must be in [0, 65535], got {args.live_port}")
+        return EXIT_ERROR
+    no_ros = missing_ros("--ros (the bridge's ROS 2 topics)") if args.ros else None
+    if no_ros is not None:
+        _err(f"kachaka-lidar twin: {no_ros}")
         return EXIT_ERROR
     twin = Twin(world, config=TwinConfig(host=host, port=port), seed=args.seed,
                 engine=args.engine)

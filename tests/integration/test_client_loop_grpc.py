@@ -25,6 +25,7 @@ from kachaka_lidar_control.grpc.client_loop import ClientLoop, ClientLoopConfig
 from kachaka_lidar_control.grpc.twin import Twin, TwinConfig
 from kachaka_lidar_control.io.audit_file import verify_file
 from kachaka_lidar_control.settings import Settings, build_supervisor
+from tests.support.noros import CLI_WITHOUT_ROS
 from tests.support.polling import wait_until
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -120,27 +121,12 @@ def test_a_shutdown_abandons_a_hung_decision_and_still_stops_the_robot(
 
 
 # `kachaka-lidar run` as a process on a machine without ROS: every ROS import fails in it.
-RUN_WITHOUT_ROS = """
-import importlib.abc, runpy, sys
-
-class NoRos(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
-        top = name.split(".")[0]
-        if top.startswith(("rclpy", "rcl_interfaces", "builtin_interfaces", "rosidl")) or \\
-                top.endswith(("_msgs", "_srvs")):
-            raise ImportError(f"ROS is not installed here ({name})")
-        return None
-
-sys.meta_path.insert(0, NoRos())
-sys.argv[0] = "kachaka-lidar"
-runpy.run_module("kachaka_lidar_control.cli", run_name="__main__")
-"""
 
 
 def _start_run(args: list[str]) -> subprocess.Popen[str]:
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     return subprocess.Popen(
-        [sys.executable, "-c", RUN_WITHOUT_ROS, "run", *args],
+        [sys.executable, "-c", CLI_WITHOUT_ROS, "run", *args],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )
 
