@@ -19,16 +19,24 @@ Invariants: a compiled kernel has IEEE semantics (no ``fastmath``: NaN compares 
 reassociation, no fused multiply-add), so it computes the bits its interpreted twin computes with
 the same operations in the same order; its machine code is cached on disk when there is a place
 for it; callers compile (or load) their kernels at import (a ``warm_up``), never on a first scan.
+Cached code is reused only for the source it was compiled from: numba's own stamp covers the
+kernel's file, so this module adds the contents of every file whose code is compiled into the
+kernel (the kernels it calls, found through its globals, and this module's overloads) and
+numba's global ``NUMBA_BOUNDSCHECK`` override (code compiled without its index checks is never
+loaded where they are asked for).
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
-from collections.abc import Callable
+import types as pytypes
+from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 from numba import njit, types
-from numba.core import cgutils
+from numba.core import cgutils, config
 from numba.core.imputils import lower_constant
 from numba.extending import (
     NativeValue,
@@ -60,6 +68,9 @@ def compiled(fn: Callable[..., Any] | None = None, *, nogil: bool = True,
     if fn is None:
         return lambda f: compiled(f, nogil=nogil, boundscheck=boundscheck)
     name = getattr(fn, "__qualname__", repr(fn))
+    if boundscheck and _bounds_override() == 0:
+        _LOG.warning("NUMBA_BOUNDSCHECK=0 removes the index checks of %s: an index out of range "
+                     "reads or writes out of bounds instead of raising", name)
     try:
         dispatcher = njit(cache=True, nogil=nogil, boundscheck=boundscheck)(fn)
     except RuntimeError as exc:
@@ -85,8 +96,27 @@ class _ReadableCache:
     def __init__(self, inner: Any, name: str) -> None:
         self._inner = inner
         self._name = name
+        self._stamped = False
+
+    def _stamp(self) -> None:
+        """Extend numba's stamp of the kernel's file (checked against the index's before any
+        cached code is used, written with it) by what else decides the machine code: the
+        contents of the files of the kernels it calls and of this module, and numba's global
+        bounds-check override. Done at the first load or save, when the kernel's globals exist.
+        """
+        if self._stamped:
+            return
+        self._stamped = True
+        cache_file = getattr(self._inner, "_cache_file", None)
+        py_func = getattr(self._inner, "_py_func", None)
+        if cache_file is None or py_func is None or not hasattr(cache_file, "_source_stamp"):
+            return
+        files = sorted(_compiled_into(py_func) | {__file__})
+        cache_file._source_stamp = (cache_file._source_stamp, _bounds_override(),
+                                    tuple((Path(f).name, _digest(f)) for f in files))
 
     def load_overload(self, sig: Any, target_context: Any) -> Any:
+        self._stamp()
         try:
             return self._inner.load_overload(sig, target_context)
         except Exception as exc:  # whatever the unpickling raises
@@ -101,6 +131,7 @@ class _ReadableCache:
             return None
 
     def save_overload(self, sig: Any, data: Any) -> None:
+        self._stamp()
         try:
             self._inner.save_overload(sig, data)
         except Exception as exc:  # the kernel runs; only its cache is lost
@@ -110,6 +141,67 @@ class _ReadableCache:
 
     def __getattr__(self, attr: str) -> Any:
         return getattr(self._inner, attr)
+
+
+def _bounds_override() -> int | None:
+    """numba's global ``NUMBA_BOUNDSCHECK`` (None: each kernel's own ``boundscheck`` holds)."""
+    value: int | None = getattr(config, "BOUNDSCHECK", None)
+    return value
+
+
+def _digest(path: str) -> str:
+    """sha256 of a source file's bytes ("" when it cannot be read: then only numba's stamp)."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return ""
+
+
+def _is_kernel(value: Any) -> bool:
+    """Whether ``value`` is a numba dispatcher (a compiled kernel with its Python function)."""
+    return hasattr(value, "py_func") and hasattr(value, "targetoptions")
+
+
+def _code_names(code: pytypes.CodeType) -> Iterator[str]:
+    """The global and attribute names a function's code (its nested code included) reads."""
+    yield from code.co_names
+    for const in code.co_consts:
+        if isinstance(const, pytypes.CodeType):
+            yield from _code_names(const)
+
+
+def _compiled_into(py_func: Any) -> set[str]:
+    """Source files of the other kernels ``py_func`` calls, directly or through them.
+
+    A kernel called by a kernel is compiled into the caller's machine code, but numba's cache
+    stamps only the caller's file: a kernel referred to as a global (``_barrier_rhs``) or as a
+    module's attribute (``formulas.clip``) is found here, and the kernels it calls in turn.
+    """
+    files: set[str] = set()
+    seen: set[int] = set()
+    todo = [py_func]
+    while todo:
+        fn = todo.pop()
+        if id(fn) in seen or not hasattr(fn, "__code__"):
+            continue
+        seen.add(id(fn))
+        files.add(fn.__code__.co_filename)
+        names = set(_code_names(fn.__code__))
+        scope = getattr(fn, "__globals__", {})
+        for name in names:
+            value: Any = scope.get(name)
+            values: list[Any]
+            if isinstance(value, pytypes.ModuleType):
+                values = [getattr(value, attr, None) for attr in names]
+            else:
+                values = [value]
+            todo.extend(v.py_func for v in values if _is_kernel(v))
+        for cell in getattr(fn, "__closure__", None) or ():
+            contents: Any = cell.cell_contents
+            if _is_kernel(contents):
+                todo.append(contents.py_func)
+    files.discard(py_func.__code__.co_filename)  # numba's own stamp covers it
+    return files
 
 
 # -- ARRAY and FLOAT as the ops of a compiled formula ---------------------------------------------

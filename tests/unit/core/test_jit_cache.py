@@ -89,3 +89,74 @@ def test_an_unreadable_cache_is_rebuilt(tmp_path: Path, target: str, damage: obj
     assert "value 6.0" in out
     assert "hits 1" in out               # the rewritten cache is loaded
     assert "WARNING" not in err, err
+
+
+# -- what numba's own stamp misses: a called kernel's source, the bounds-check override ----------
+
+CALLED = """
+from kachaka_lidar_control.core.jit import compiled
+
+@compiled
+def scale(x):
+    return 2.0 * x
+
+@compiled
+def shift(x):
+    return x + 1.0
+"""
+CALLER = """
+import called_mod
+from called_mod import scale as _scale
+from kachaka_lidar_control.core.jit import compiled
+
+@compiled(boundscheck=True)
+def use(x, i):
+    return _scale(x[i]) + called_mod.shift(x[i])
+"""
+CALL = """
+import sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import caller_mod
+print("value", caller_mod.use(np.arange(4.0), 1))
+print("hits", sum(caller_mod.use.stats.cache_hits.values()))
+try:
+    caller_mod.use(np.arange(4.0), 9)
+    print("read out of bounds")
+except IndexError:
+    print("IndexError")
+"""
+
+
+def _call(tmp: Path, **env: str) -> str:
+    run = subprocess.run([sys.executable, "-c", CALL, str(tmp)], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, **env}, check=False)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return run.stdout
+
+
+@pytest.mark.parametrize(("old", "new", "value"), [
+    ("2.0 * x", "3.0 * x", "value 5.0"), ("x + 1.0", "x + 4.0", "value 7.0"),
+], ids=["called-as-a-global", "called-as-a-module-attribute"])
+def test_an_edit_of_a_called_kernel_recompiles_its_caller(tmp_path: Path, old: str, new: str,
+                                                          value: str) -> None:
+    # the caller's file is untouched: numba's stamp alone would load the old machine code
+    (tmp_path / "called_mod.py").write_text(textwrap.dedent(CALLED))
+    (tmp_path / "caller_mod.py").write_text(textwrap.dedent(CALLER))
+    out = _call(tmp_path)
+    assert {"value 4.0", "IndexError"} <= set(out.split("\n")), out
+    assert "hits 1" in _call(tmp_path)
+    called = tmp_path / "called_mod.py"
+    called.write_text(called.read_text().replace(old, new))
+    out = _call(tmp_path)
+    assert {value, "hits 0"} <= set(out.split("\n")), out
+    out = _call(tmp_path)
+    assert {value, "hits 1"} <= set(out.split("\n")), out   # the new code is cached in turn
+
+
+def test_code_compiled_without_bounds_checks_is_not_loaded_with_them(tmp_path: Path) -> None:
+    (tmp_path / "called_mod.py").write_text(textwrap.dedent(CALLED))
+    (tmp_path / "caller_mod.py").write_text(textwrap.dedent(CALLER))
+    assert "read out of bounds" in _call(tmp_path, NUMBA_BOUNDSCHECK="0")
+    out = _call(tmp_path)
+    assert {"hits 0", "IndexError"} <= set(out.split("\n")), out
