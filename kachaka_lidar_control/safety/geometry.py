@@ -117,8 +117,14 @@ def _near_kernel(
         ok = math.isfinite(points[i, 0]) and math.isfinite(points[i, 1])
         finite[i] = ok
         n_finite += ok
-    # the box test then keeps nothing when an uncertainty is NaN
-    grow = radius + _largest_where(err, finite) if has_err and n_finite > 0 else radius
+    grow = radius
+    if has_err and n_finite > 0:
+        # a NaN would make the box keep nothing and a negative value a point look farther than
+        # it is (an obstacle gone, fewer limits): a malformed uncertainty raises (fail closed)
+        for i in range(n):
+            if finite[i] and not err[i] >= 0.0:
+                raise ValueError("an uncertainty of a finite point is NaN or negative")
+        grow = radius + _largest_where(err, finite)
     lo_x = x_back - grow
     hi_x = x_front + grow
     side = half_width + grow
@@ -194,6 +200,10 @@ def near_points(
 
     Returns:
         The kept points with distances, outward unit normals and uncertainties.
+
+    Raises:
+        ValueError: when ``uncertainty`` is not of shape ``(N,)``, or is NaN or negative at a
+            finite point (+inf is a valid, if useless, bound: the point's lower bound is 0).
     """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     has_err = uncertainty is not None
