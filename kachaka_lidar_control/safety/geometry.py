@@ -151,7 +151,9 @@ def _near_kernel(
         cy = cy if cy <= half_width else half_width
         dx = px - cx
         dy = py - cy
-        h = math.hypot(dx, dy)
+        # numpy's hypot: compiled, numba lowers it and math.hypot alike (libm's hypot); with
+        # NUMBA_DISABLE_JIT=1 CPython's math.hypot would round differently (0.6% of inputs)
+        h = np.hypot(dx, dy)
         if not h > 0.0:
             continue
         n_outside += 1
@@ -185,7 +187,7 @@ def near_points(
 
     One compiled pass over the points (:func:`_near_kernel`): the finite rows, a box test (only
     points inside the footprint grown by ``radius`` plus the largest uncertainty can be within
-    ``radius`` of it), the footprint offset and distance (``math.hypot``, the bits of
+    ``radius`` of it), the footprint offset and distance (``numpy.hypot``, the bits of
     ``core.geometry.footprint_distance``) and the normals, in input order. The assurance's
     point oracles judge this function (so the compiled code), and
     ``tests/unit/safety/test_safety_compiled_geometry.py`` checks it against the numpy version
@@ -221,6 +223,9 @@ def near_points(
     return out
 
 
+_NAN_BIN = int(np.iinfo(np.intp).min)
+
+
 @_kernel
 def _closest_kernel(bearing: Any, lower: Any, bins: int,
                     scale: float) -> Any:  # pragma: no cover - compiled; judged by point_oracles
@@ -229,11 +234,17 @@ def _closest_kernel(bearing: Any, lower: Any, bins: int,
     key = np.empty(m)
     small = True
     for i in range(m):
-        k = int((bearing[i] + math.pi) * scale)  # truncation, as numpy's astype(intp)
-        k = k if k <= bins - 1 else bins - 1     # bearing == pi exactly
+        b = bearing[i]
+        if b != b:
+            # a NaN bearing (a hand-made set: near_points keeps finite points only) is the most
+            # negative integer, numpy's cast on x86, named: numba's cast of a NaN is undefined
+            # and Python's (NUMBA_DISABLE_JIT=1) raises; it takes the sorting branch
+            k = _NAN_BIN
+        else:
+            k = int((b + math.pi) * scale)  # truncation, as numpy's astype(intp)
+            k = k if k <= bins - 1 else bins - 1     # bearing == pi exactly
         idx[i] = k
         key[i] = k * 16.0 + lower[i]
-        # (a NaN bearing casts to the most negative integer, as numpy's cast does: sorted)
         small = small and lower[i] <= 8.0 and k >= 0
     if small:
         # Every key of bin k is within [16 k, 16 k + 8]: the stable sort's first element of each

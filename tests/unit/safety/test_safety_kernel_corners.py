@@ -9,6 +9,7 @@ Each test failed on the code before its fix; valid inputs keep their bits
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -35,3 +36,54 @@ def test_the_uncertainty_of_a_dropped_row_and_an_infinite_one_are_still_taken() 
     assert near.dropped_invalid == 1
     near = sg.near_points(POINTS, KACHAKA_FOOTPRINT, 1.0, np.array([math.inf, 0.0, 0.0]))
     assert near.lower[0] == 0.0     # the true point may touch the body: every motion refused
+
+
+def _corner_sets() -> list[tuple[np.ndarray, np.ndarray | None]]:
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-1.5, 1.5, (4000, 2))
+    pts[::37] = math.nan
+    pts[5] = (0.0, -0.0)
+    pts[6] = (-0.0, 0.0)
+    one = np.array([[0.7, -0.2]])
+    return [(np.zeros((0, 2)), None), (one, None), (one, np.array([0.1])), (pts, None),
+            (pts, rng.uniform(0.0, 0.3, 4000))]
+
+
+def _twin(kernel: Any) -> Any:
+    """The kernel's Python function (itself when NUMBA_DISABLE_JIT=1 left it uncompiled)."""
+    return getattr(kernel, "py_func", kernel)
+
+
+def _same(a: object, b: object) -> bool:
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(
+            _same(x, y) for x, y in zip(a, b, strict=True))
+    x, y = np.asarray(a), np.asarray(b)
+    return (x.shape == y.shape and bool(np.array_equal(x, y, equal_nan=True))
+            and bool(np.array_equal(np.signbit(x), np.signbit(y))))
+
+
+def test_the_kernels_python_twins_give_the_compiled_bits() -> None:
+    # what NUMBA_DISABLE_JIT=1 runs (a debugger, coverage): before, CPython's math.hypot rounded
+    # the distances differently (0.6% of inputs, a different command in the filter's golden
+    # trace) and a NaN bearing raised in Python where the compiled cast took the sorting branch
+    fp = KACHAKA_FOOTPRINT
+    for pts, err in _corner_sets():
+        args = (pts, np.zeros(0) if err is None else err, err is not None, 1.5, fp.x_back,
+                fp.x_front, fp.half_width)
+        got = sg._near_kernel(*args)
+        assert _same(got, _twin(sg._near_kernel)(*args))
+        near = sg.near_points(pts, fp, 1.5, err)
+        bearing = np.arctan2(near.points[:, 1], near.points[:, 0])
+        for bins in (1, 8, 72):
+            closest = (bearing, near.lower, bins, bins / (2.0 * math.pi))
+            sel = sg._closest_kernel(*closest)
+            assert _same(sel, _twin(sg._closest_kernel)(*closest))
+            rows = (near.points, near.normal, near.lower, sel, 1.2, 0.05)
+            assert _same(sg._rows_kernel(*rows), _twin(sg._rows_kernel)(*rows))
+    # a hand-made set with NaN bearings and lower bounds past 8 m (the sorting branch)
+    bearing = np.array([math.nan, 0.5, -3.0, math.nan, 0.5])
+    lower = np.array([1.0, 9.0, 0.2, 0.3, 8.5])
+    for bins in (4, 72):
+        closest = (bearing, lower, bins, bins / (2.0 * math.pi))
+        assert _same(sg._closest_kernel(*closest), _twin(sg._closest_kernel)(*closest))
