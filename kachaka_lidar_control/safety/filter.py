@@ -694,6 +694,8 @@ def _as_uncertainty(uncertainty: npt.ArrayLike | None,
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
         return False, None
+    if not arr.flags.c_contiguous:  # a strided view: a numba type warm_up did not compile
+        arr = np.ascontiguousarray(arr)
     kind = _uncertainty_kind(arr)
     if kind == 0:
         return False, None

@@ -15,7 +15,11 @@ import numpy as np
 import pytest
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
+from kachaka_lidar_control.core.values import Command
+from kachaka_lidar_control.safety import Limits, VelocityFilter, VelocityFilterConfig
+from kachaka_lidar_control.safety import filter as vfilter
 from kachaka_lidar_control.safety import geometry as sg
+from kachaka_lidar_control.settings import frozen_clock
 
 POINTS = np.array([[0.6, 0.0], [0.0, 0.6], [-0.6, 0.0]])
 
@@ -87,3 +91,24 @@ def test_the_kernels_python_twins_give_the_compiled_bits() -> None:
     for bins in (4, 72):
         closest = (bearing, lower, bins, bins / (2.0 * math.pi))
         assert _same(sg._closest_kernel(*closest), _twin(sg._closest_kernel)(*closest))
+
+
+@pytest.mark.parametrize("layout", ["strided", "reversed", "strided-read-only"])
+def test_a_strided_uncertainty_compiles_nothing_on_a_call(layout: str) -> None:
+    # before: a strided view (every other element of a larger array) is a numba type of its own,
+    # which warm_up had not compiled: the first such call compiled _uncertainty_kind (83 ms on a
+    # loaded 2-core machine, 15:27 UTC) on the command's path
+    vf = VelocityFilter(Limits(), VelocityFilterConfig(), clock=frozen_clock)
+    big = np.linspace(0.0, 0.02, 2 * POINTS.shape[0])
+    unc = big[::-2] if layout == "reversed" else big[::2]
+    if layout.endswith("read-only"):
+        unc.setflags(write=False)
+    assert not unc.flags.c_contiguous
+    kernels = (vfilter._uncertainty_kind, sg._near_kernel)
+    before = [len(k.signatures) for k in kernels]
+    got = vf.apply(Command(0.2, 0.0), POINTS, Command(0.2, 0.0), 0.05, scan_ok=True,
+                   uncertainty=unc)
+    assert [len(k.signatures) for k in kernels] == before
+    want = vf.apply(Command(0.2, 0.0), POINTS, Command(0.2, 0.0), 0.05, scan_ok=True,
+                    uncertainty=unc.copy())
+    assert got == want
