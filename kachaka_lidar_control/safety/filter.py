@@ -139,7 +139,8 @@ class BufferedQP:
         # binding of 3.8 accepts only (index, memoryview) and takes the size from the view.
         buffer: Any
         self._zeros = (np.zeros(N_VARS), np.zeros(N_VARS), np.zeros(rows))  # x0, lam_x0, lam_a0
-        buffer, self._trigger = conic.buffer()
+        with _quiet_stdout():  # the buffer's memory block is where qpOASES prints its banner
+            buffer, self._trigger = conic.buffer()
         bound = (self.h, self.g, self.a, self.lba, self.uba, self.lbx, self.ubx, *self._zeros)
         for name, arr in zip(("h", "g", "a", "lba", "uba", "lbx", "ubx", "x0", "lam_x0",
                               "lam_a0"), bound, strict=True):

@@ -9,6 +9,9 @@ Each test failed on the code before its fix; valid inputs keep their bits
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -112,3 +115,16 @@ def test_a_strided_uncertainty_compiles_nothing_on_a_call(layout: str) -> None:
     want = vf.apply(Command(0.2, 0.0), POINTS, Command(0.2, 0.0), 0.05, scan_ok=True,
                     uncertainty=unc.copy())
     assert got == want
+
+
+def test_building_the_qpoases_filter_prints_nothing_on_stdout() -> None:
+    # before: the conic's own FunctionBuffer (5a4f64c) allocates the memory block in which
+    # qpOASES prints its licence banner, outside the silenced build: nine lines in the node's log
+    code = ("from kachaka_lidar_control.safety import Limits, VelocityFilter, "
+            "VelocityFilterConfig\n"
+            "VelocityFilter(Limits(), VelocityFilterConfig(solver='qpoases'))\n"
+            "print('built')\n")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, check=False, cwd=Path(__file__).parents[3])
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert run.stdout == "built\n"
