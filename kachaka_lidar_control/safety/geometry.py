@@ -144,11 +144,12 @@ def _near_kernel(
         if not (px >= lo_x and px <= hi_x and abs(py) <= side):
             continue
         n_box += 1
-        # the nearest point of the rectangle, per axis (numpy.minimum(numpy.maximum(...)))
-        cx = px if px >= x_back else x_back
-        cx = cx if cx <= x_front else x_front
-        cy = py if py >= -half_width else -half_width
-        cy = cy if cy <= half_width else half_width
+        # the nearest point of the rectangle, per axis (numpy.minimum(numpy.maximum(...)), whose
+        # tie is the second operand: a point at -0.0 on an edge at 0.0 keeps the edge's zero)
+        cx = px if px > x_back else x_back
+        cx = cx if cx < x_front else x_front
+        cy = py if py > -half_width else -half_width
+        cy = cy if cy < half_width else half_width
         dx = px - cx
         dy = py - cy
         # numpy's hypot: compiled, numba lowers it and math.hypot alike (libm's hypot); with

@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from kachaka_lidar_control.core.geometry import footprint_offset
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT
-from kachaka_lidar_control.core.values import Command
+from kachaka_lidar_control.core.values import Command, Footprint
 from kachaka_lidar_control.safety import Limits, VelocityFilter, VelocityFilterConfig
 from kachaka_lidar_control.safety import filter as vfilter
 from kachaka_lidar_control.safety import geometry as sg
@@ -128,3 +129,17 @@ def test_building_the_qpoases_filter_prints_nothing_on_stdout() -> None:
                          timeout=300, check=False, cwd=Path(__file__).parents[3])
     assert run.returncode == 0, run.stderr[-3000:]
     assert run.stdout == "built\n"
+
+
+def test_a_signed_zero_on_a_footprint_edge_at_zero_gives_numpys_normal() -> None:
+    # before: the clamp to the rectangle kept the point's -0.0 on a tie where numpy.maximum
+    # keeps its second operand (the edge's 0.0): the normal's x was 0.0 instead of -0.0
+    fp = Footprint(x_back=0.0, x_front=0.3, half_width=0.2)
+    pts = np.array([[-0.0, 0.5], [0.0, -0.5], [0.1, -0.0], [0.5, 0.0], [0.5, -0.0],
+                    [0.3, 0.5], [-0.0, -0.5]])
+    near = sg.near_points(pts, fp, 1.0)
+    dx, dy = footprint_offset(pts[:, 0], pts[:, 1], fp)
+    h = np.hypot(dx, dy)
+    keep = h > 0.0
+    assert _same(near.h, h[keep])
+    assert _same(near.normal, np.column_stack((dx[keep] / h[keep], dy[keep] / h[keep])))
