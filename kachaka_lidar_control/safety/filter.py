@@ -546,6 +546,8 @@ class VelocityFilter:
 @_kernel
 def _feasible(v: float, w: float, a_rows: Any, b_rows: Any, lbx: Any, ubx: Any, lba: Any,
               uba: Any) -> bool:  # pragma: no cover - compiled; tested against the full check
+    if a_rows.shape[0] != b_rows.size or a_rows.shape[1] != 2:  # rows would go unchecked
+        raise ValueError("barrier rows: a and b of different lengths")
     nb = lba.size - 3
     if not (lbx[0] <= v <= ubx[0] and lbx[1] <= w <= ubx[1]):
         return False
@@ -578,6 +580,8 @@ def _fill_qp(a: Any, a_columns: Any, lba: Any, uba: Any, lbx: Any, ubx: Any, g: 
              cost: float) -> None:  # pragma: no cover - compiled; the golden outputs test it
     rows = template.shape[0]
     k = b_rows.size
+    if a_rows.shape[0] != k or a_rows.shape[1] != 2:  # rows of a would be left out of the QP
+        raise ValueError("barrier rows: a and b of different lengths")
     for i in range(rows):
         for j in range(4):
             a[i, j] = template[i, j]

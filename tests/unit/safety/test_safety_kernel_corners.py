@@ -143,3 +143,19 @@ def test_a_signed_zero_on_a_footprint_edge_at_zero_gives_numpys_normal() -> None
     keep = h > 0.0
     assert _same(near.h, h[keep])
     assert _same(near.normal, np.column_stack((dx[keep] / h[keep], dy[keep] / h[keep])))
+
+
+def test_barrier_rows_of_different_lengths_raise_instead_of_being_left_out() -> None:
+    # before: the compiled QP assembly and the nominal's feasibility test took the first
+    # b.size rows of a and ignored the others (numpy's versions raised on the shapes): the
+    # second row here, which the nominal violates, was neither checked nor put in the QP
+    vf = VelocityFilter(Limits(), VelocityFilterConfig(), clock=frozen_clock)
+    a_rows = np.array([[-1.0, 0.0], [-1.0, 0.0]])
+    b_rows = np.array([0.0])
+    for a, b in ((a_rows, b_rows), (np.zeros((2, 3)), np.zeros(2))):
+        with pytest.raises(ValueError, match="different lengths"):
+            vf._qp_data(Command(0.2, 0.0), a, b, Command(0.2, 0.0), 0.1)
+    data = vf._qp_data(Command(0.2, 0.0), a_rows, np.array([0.0, -0.1]), Command(0.2, 0.0), 0.1)
+    assert not vfilter.nominal_feasible(Command(0.2, 0.0), a_rows, np.array([0.0, -0.1]), data)
+    with pytest.raises(ValueError, match="different lengths"):
+        vfilter.nominal_feasible(Command(0.2, 0.0), a_rows, b_rows, data)
