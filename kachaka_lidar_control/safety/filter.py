@@ -623,6 +623,8 @@ def _fill_qp(a: Any, a_columns: Any, lba: Any, uba: Any, lbx: Any, ubx: Any, g: 
 def _worst(x: Any, ax: Any, lbx: Any, ubx: Any, lba: Any,
            uba: Any) -> float:  # pragma: no cover - compiled; tested against numpy's max
     # numpy's max of (lbx - x, x - ubx, lba - ax, ax - uba): the first NaN wins
+    if not (lbx.size == ubx.size == x.size and lba.size == uba.size == ax.size):
+        raise ValueError("QP bounds and rows of different lengths")  # as numpy's did
     worst = -np.inf
     for i in range(x.size):
         for d in (lbx[i] - x[i], x[i] - ubx[i]):

@@ -159,3 +159,13 @@ def test_barrier_rows_of_different_lengths_raise_instead_of_being_left_out() -> 
     assert not vfilter.nominal_feasible(Command(0.2, 0.0), a_rows, np.array([0.0, -0.1]), data)
     with pytest.raises(ValueError, match="different lengths"):
         vfilter.nominal_feasible(Command(0.2, 0.0), a_rows, b_rows, data)
+
+
+def test_the_monitor_refuses_bounds_and_rows_of_different_lengths() -> None:
+    # before: the compiled largest violation walked a @ x's rows only: a bound on a third row
+    # that a has not (violated by 5) was ignored and the answer judged feasible (numpy raised)
+    data = vfilter.QPData(g=np.zeros(4), a=np.zeros((2, 4)), lba=np.array([-1.0, -1.0, 5.0]),
+                          uba=np.full(3, np.inf), lbx=np.full(4, -1.0), ubx=np.full(4, 1.0),
+                          rows_used=0)
+    with pytest.raises(ValueError, match="different lengths"):
+        vfilter.constraint_violation(np.zeros(4), data)
