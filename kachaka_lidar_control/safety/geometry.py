@@ -231,6 +231,8 @@ _NAN_BIN = int(np.iinfo(np.intp).min)
 def _closest_kernel(bearing: Any, lower: Any, bins: int,
                     scale: float) -> Any:  # pragma: no cover - compiled; judged by point_oracles
     m = bearing.size
+    if lower.size != m:  # a hand-made set: a point's bound would be another's (numpy raised)
+        raise ValueError("points and lower bounds of different lengths")
     idx = np.empty(m, np.intp)
     key = np.empty(m)
     small = True

@@ -169,3 +169,11 @@ def test_the_monitor_refuses_bounds_and_rows_of_different_lengths() -> None:
                           rows_used=0)
     with pytest.raises(ValueError, match="different lengths"):
         vfilter.constraint_violation(np.zeros(4), data)
+
+
+def test_a_hand_made_set_with_more_bounds_than_points_raises() -> None:
+    # before: the compiled binning read the first M lower bounds and ignored the rest
+    odd = sg.PointSet(np.array([[0.5, 0.0], [0.0, 0.5]]), np.array([0.3, 0.2, 0.01]),
+                      np.array([[1.0, 0.0], [0.0, 1.0]]))
+    with pytest.raises(ValueError, match="different lengths"):
+        sg.closest_per_bin(odd, 8)
