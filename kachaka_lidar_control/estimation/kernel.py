@@ -20,6 +20,9 @@ with the remembered points and every point's uncertainty appended.
 Invariants: same results as the interpreted per-ray loop, float for float (IEEE semantics: no
 fast-math, so NaN compares false exactly as in Python); never raises for any float content of the
 readings; the points come grouped by sector (front, right, left) and in ray order within each.
+The kernels run without bounds checks, so their inputs' shapes are checked before them (and a
+ray index outside the readings in the kernel): inputs that do not fit raise, never read memory
+past an array (:func:`checked_points`).
 :func:`moved_points` gives numpy's results bit for bit: the same operations in the same order
 (no fused multiply-add: numba compiles without fastmath), with the cosines and sines computed
 by the caller (``math.cos``, ``math.sin``), never by the kernel.
@@ -56,9 +59,13 @@ def _interpret(
     n_body = 0
     n_close = 0
     inf = np.inf
+    n_rays = ranges.size
     for j in range(m):
         k = 0 if j < a else (1 if j < b else 2)
-        r = ranges[order[j]]
+        i = order[j]
+        if i < 0 or i >= n_rays:  # a geometry of another ray count: no reading to read
+            raise IndexError("a ray index outside the scan's readings")
+        r = ranges[i]
         # Reference (docs/policy.md): kept unless 0.0 or below range_min (NaN is kept, but it can
         # neither lower the minimum nor count as valid).
         if not (r == 0.0 or r < range_min):
@@ -123,7 +130,17 @@ def interpret(
         ``(ref_f, ref_r, ref_l, ref_nf, ref_nr, ref_nl, rep_f, rep_r, rep_l, rep_nf, rep_nr,
         rep_nl, points, self_filtered, too_close)``: reference minima [m] and counts, REP 117
         minima [m] and counts, ``(N, 2)`` points [m], and the two counts.
+
+    Raises:
+        ValueError: ``cos``, ``sin`` and ``bounds`` do not fit ``order`` (1-D, one per ray).
+        IndexError: ``order`` names a ray ``ranges`` does not have (a geometry built for
+            another ray count).
     """
+    m = order.size
+    if not (order.ndim == 1 and cos.shape == (m,) and sin.shape == (m,) and bounds[0] == 0
+            and 0 <= bounds[1] <= bounds[2] <= bounds[3] == m):
+        raise ValueError(f"ray geometry of {m} rays with {cos.shape} cosines, {sin.shape} "
+                         f"sines and bounds {bounds}")
     out: tuple[Any, ...] = _interpret(
         ranges, order, cos, sin, bounds[1], bounds[2], range_min, range_max, laser_x,
         body[0], body[1], body[2],
@@ -176,7 +193,15 @@ def moved_points(
         ``(N + M, 2)`` points [m] in the frame of ``effect`` and ``(N + M,)`` uncertainties [m]:
         the scan's points (``relative(effect, compose(seen, points))``, bit for bit) followed by
         the remembered ones.
+
+    Raises:
+        ValueError: ``points`` or ``remembered`` is not ``(., 2)``, or ``remembered_errors`` is
+            not one per remembered point.
     """
+    if not (points.ndim == 2 and points.shape[1] == 2 and remembered.ndim == 2
+            and remembered.shape[1] == 2 and remembered_errors.shape == (remembered.shape[0],)):
+        raise ValueError(f"points {points.shape}, remembered {remembered.shape} with "
+                         f"{remembered_errors.shape} errors: expected (N, 2), (M, 2), (M,)")
     x1, y1, yaw1 = seen
     x2, y2, yaw2 = effect
     out: tuple[FloatArray, FloatArray] = _moved(
@@ -184,6 +209,21 @@ def moved_points(
         math.cos(yaw2), math.sin(yaw2), float(error), remembered, remembered_errors,
     )
     return out
+
+
+def checked_points(xy: FloatArray, what: str) -> FloatArray:
+    """``xy`` as the C-contiguous float64 ``(N, 2)`` array a compiled pass reads (``xy`` itself
+    when it is one).
+
+    The passes index rows and columns without bounds checks; a ``(N, 1)`` array would have them
+    read past its end, so any other shape is refused here.
+
+    Raises:
+        ValueError: ``xy`` is not ``(N, 2)``; ``what`` names it in the message.
+    """
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        raise ValueError(f"{what} of shape {xy.shape}: expected (N, 2)")
+    return np.ascontiguousarray(xy, dtype=np.float64)
 
 
 def warm_up() -> None:

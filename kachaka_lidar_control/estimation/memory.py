@@ -51,7 +51,7 @@ from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.numeric import ARRAY, FLOAT
 from kachaka_lidar_control.core.values import Command, Footprint, Pose2D, ValidScan
 from kachaka_lidar_control.estimation import compensation, memory_kernels
-from kachaka_lidar_control.estimation.kernel import compiled
+from kachaka_lidar_control.estimation.kernel import checked_points, compiled
 
 _LOG = logging.getLogger(__name__)
 
@@ -681,6 +681,10 @@ class ObstacleMemory:
             points: its obstacle points in ``base_link`` [m] (``(N, 2)``, self-filtered).
             at: the track's pose at the scan's stamp.
             stamp: the scan's time [s] (its stamp, or its receipt when unstamped).
+
+        Raises:
+            ValueError: ``points`` holds values but is not ``(N, 2)`` (nothing is changed), or
+                points are to be remembered at a pose of infinite yaw.
         """
         self.settle()
         pose, fp, cfg = at.pose, self.footprint, self.config
@@ -691,8 +695,7 @@ class ObstacleMemory:
         finite_yaw = m > 0 or not math.isinf(pose.yaw)
         c, sn = (math.cos(pose.yaw), math.sin(pose.yaw)) if finite_yaw else (math.nan, math.nan)
         full_turn = round(2.0 * math.pi / scan.angle_increment) if m else 0  # may raise, too
-        pts_in = (np.ascontiguousarray(points, dtype=np.float64) if points.size
-                  else _NO_POINTS)
+        pts_in = checked_points(points, "points") if points.size else _NO_POINTS
         reach, alive, lx, ly, rng = memory_kernels.prepare(
             np.ascontiguousarray(scan.ranges, dtype=np.float64), scan.range_min, scan.range_max,
             self._xy, self._time, float(stamp), cfg.duration,
@@ -777,11 +780,14 @@ class ObstacleMemory:
         wait for the marking; otherwise the scan is marked first (:meth:`settle`). One compiled
         pass (:func:`~kachaka_lidar_control.estimation.memory_kernels.known_free`: the points'
         cells as :func:`compose` and ``SeenGrid.seen`` find them).
+
+        Raises:
+            ValueError: ``body_points`` holds values but is not ``(N, 2)``.
         """
         if body_points.size == 0:
             return False
         c, sn = math.cos(at.yaw), math.sin(at.yaw)  # raises for an infinite yaw, before all
-        body = np.ascontiguousarray(body_points, dtype=np.float64)
+        body = checked_points(body_points, "body points")
         if self._unsettled is not None and self._free_whatever_marks(body, at):
             return False
         grid = self.seen_grid  # settles

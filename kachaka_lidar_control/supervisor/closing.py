@@ -53,7 +53,7 @@ import numpy.typing as npt
 from kachaka_lidar_control.core.config import ConfigError, Validated, param
 from kachaka_lidar_control.core.values import Footprint, ValidScan
 from kachaka_lidar_control.estimation import memory_kernels
-from kachaka_lidar_control.estimation.kernel import compiled
+from kachaka_lidar_control.estimation.kernel import checked_points, compiled
 from kachaka_lidar_control.estimation.memory import LaserMount, TrackPose, relative_error
 
 FloatArray = npt.NDArray[np.float64]
@@ -395,12 +395,16 @@ def judge(scan: ValidScan, points: FloatArray, at: TrackPose, stamp: float,
     Two compiled passes (:func:`_take`, :func:`_closing`) around numpy's ``arctan2`` (numpy's
     own, which may be a vector library's and differ from the C library's in the last bit: the
     bearing decides the ray, so it is the same function as the numpy test's).
+
+    Raises:
+        ValueError: ``points`` holds values but is not ``(N, 2)`` (the kernels, without bounds
+            checks, would read past its rows).
     """
     cfg, fp, pose = config, footprint, at.pose
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     base = ref.at.pose if ref is not None else pose
     judged = ref is not None and ref.world.shape[0] > 0
-    src = np.ascontiguousarray(points, dtype=np.float64) if points.size else _NO_POINTS
+    src = checked_points(points, "points") if points.size else _NO_POINTS
     world, reach, near = _take(
         src, np.asarray(scan.ranges, dtype=np.float64), float(scan.range_min),
         float(scan.range_max), float(pose.x), float(pose.y), c, s, judged, float(cfg.range),
