@@ -293,7 +293,13 @@ def remember(new: Any, xy: Any, time: Any, error: Any, chain: Any, stamp: float,
     for i in range(n):
         cx = _as_int64(np.floor(all_xy[i, 0] / resolution))
         cy = _as_int64(np.floor(all_xy[i, 1] / resolution))
-        keys[i] = (cx << 32) + (cy & 0xFFFFFFFF)
+        # (cx << 32) + (cy & 0xFFFFFFFF) in int64, which wraps: cx's low 32 bits, signed, times
+        # 2**32, the same key with no product beyond int64 (the Python twin's ints would be, and
+        # overflow the array: numba disabled, a cell beyond 2**31 or a non-finite point raised)
+        hi = cx & 0xFFFFFFFF
+        if hi >= 0x80000000:
+            hi -= 0x100000000
+        keys[i] = hi * 0x100000000 + (cy & 0xFFFFFFFF)
     order = np.argsort(keys)
     keep = np.zeros(n, dtype=np.bool_)
     g = 0

@@ -17,6 +17,7 @@ import pytest
 
 from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT, LASER_X, LASER_YAW
 from kachaka_lidar_control.core.values import Pose2D, Scan, ValidScan
+from kachaka_lidar_control.estimation import memory_kernels
 from kachaka_lidar_control.estimation.kernel import interpret, moved_points
 from kachaka_lidar_control.estimation.memory import (
     LaserMount,
@@ -92,3 +93,19 @@ def test_the_memory_refuses_points_of_one_column_and_keeps_what_it_had() -> None
     assert len(memory) == before
     with pytest.raises(ValueError, match="expected"):
         memory.unobserved(np.ones((5, 1)), Pose2D())
+
+
+@pytest.mark.parametrize("x", [3e7, -3e7, 1e300, math.inf, -math.inf, math.nan])
+def test_the_merge_keys_cells_alike_compiled_and_interpreted(x: float) -> None:
+    # a cell index beyond 32 bits, or none at all (NaN, inf: numpy's INT64_MIN), next to cells
+    # of ordinary points; the interpreted twin used to overflow its int64 keys (OverflowError)
+    new = np.array([[x, 0.0], [0.004, 0.0], [x, 0.005], [0.0, 0.0]])
+    old = np.array([[0.001, 0.0], [x, 0.0]])
+    args = (new, old, np.array([0.5, 0.6]), np.array([0.1, 0.2]), np.array([1, 2]), 1.0, 0.3,
+            3, 0.01)
+    with np.errstate(invalid="ignore"):
+        got = memory_kernels.remember(*args)
+        twin = memory_kernels.remember.py_func(*args)
+    for g, t in zip(got, twin, strict=True):
+        assert g.dtype == t.dtype
+        np.testing.assert_array_equal(g, t)
