@@ -726,7 +726,10 @@ class ObstacleMemory:
         rng = np.hypot(lx, ly)
         angle = np.arctan2(ly, lx) - self.mount.yaw - scan.angle_min
         ray = np.rint(np.mod(angle, 2.0 * math.pi) / scan.angle_increment).astype(np.intp)
-        ray = np.where(ray == round(2.0 * math.pi / scan.angle_increment), 0, ray)
+        turn = 2.0 * math.pi / scan.angle_increment  # inf for an increment below ~3.5e-308
+        # whose round() raises: the marking would fail and forget the record, after the turn
+        # check's shortcut (_free_whatever_marks) had answered from it; no ray is numbered -1
+        ray = np.where(ray == (round(turn) if math.isfinite(turn) else -1), 0, ray)
         on_scan = (ray >= 0) & (ray < scan.ranges.size)
         beyond = np.zeros(local.shape[0], dtype=bool)
         beyond[on_scan] = reach[ray[on_scan]] > rng[on_scan] + self.config.see_through_tolerance
