@@ -15,7 +15,10 @@ with no temporaries:
 - :func:`swept_outside`: the swept area's outline beyond the body (``memory.swept_body_points``,
   computed anew for every turn command not among the last 64).
 
-``hypot`` is the C library's (numba calls it, and so does numpy: the same bits). ``arctan2`` is
+``hypot`` is the C library's (numba calls it, and so does numpy: the same bits); the passes
+write it ``numpy.hypot``, never ``math.hypot``, which numba compiles to the same call but which
+CPython computes with its own algorithm, a last bit apart for some inputs: the passes' Python
+twins (``NUMBA_DISABLE_JIT=1``) then give the compiled bits too. ``arctan2`` is
 not compiled: numpy evaluates it with its own SIMD code on this machine (SVML on AVX-512), which
 differs from the C library's ``atan2`` (what numba would call) in the last bit for some inputs,
 and a point on the boundary between two rays could then be judged on the other ray. So
@@ -37,7 +40,6 @@ it was found: all False); no pass raises for any float content; arrays returned 
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -78,7 +80,7 @@ def _within(a: float, b: float, limit: float) -> bool:  # pragma: no cover - com
         return False
     if x + y <= 0.5 * limit:
         return True
-    return math.hypot(a, b) <= limit
+    return np.hypot(a, b) <= limit
 
 
 @compiled(nogil=False)
@@ -90,7 +92,7 @@ def _beyond(a: float, b: float, limit: float) -> bool:  # pragma: no cover - com
         return True
     if x + y <= 0.5 * limit:
         return False
-    return math.hypot(a, b) > limit
+    return np.hypot(a, b) > limit
 
 
 @compiled(nogil=False)
@@ -173,7 +175,7 @@ def prepare(ranges: Any, range_min: float, range_max: float, xy: Any, time: Any,
         alive[k] = i
         lx[k] = x - laser_x
         ly[k] = y
-        rng[k] = math.hypot(lx[k], ly[k])
+        rng[k] = np.hypot(lx[k], ly[k])
         k += 1
     return rch, alive[:k].copy(), lx[:k].copy(), ly[:k].copy(), rng[:k].copy()
 

@@ -32,7 +32,10 @@ reference, its points within range placed in the reference's frame) and :func:`_
 numpy's ``arctan2`` between them (:func:`judge`). They compute what the vectorised numpy test
 computes, operation for operation and with numpy's tie rules; that test is kept as their oracle
 (``assurance/closing_oracle.py``; ``tests/unit/supervisor/test_closing_kernel.py`` requires equal
-results, float for float; docs/performance.md, "The clearance-rate stop").
+results, float for float; docs/performance.md, "The clearance-rate stop"). ``hypot`` is written
+``numpy.hypot``: numba compiles it (and ``math.hypot``) to the C library's, numpy's own; CPython's
+``math.hypot`` is another algorithm, a last bit apart, so only so do the kernels' Python twins
+(``NUMBA_DISABLE_JIT=1``) judge as they do compiled.
 
 Invariants: no clock (every time is an argument [s]), no random numbers, no fast-math; a
 non-finite point or pose never enters the history; an exception inside the test is the caller's
@@ -168,7 +171,7 @@ def _clearance(x: float, y: float, x_back: float, x_front: float,
     """``core.geometry.footprint_distance`` of one point, operation for operation."""
     dx = x - min(max(x, x_back), x_front)
     dy = y - min(max(y, -half_width), half_width)
-    return math.hypot(dx, dy)
+    return np.hypot(dx, dy)
 
 
 @compiled(nogil=False)  # on the command's path: keeps the GIL (docs/performance.md)
@@ -245,7 +248,7 @@ def _moved_in(lx: Any, ly: Any, bearing: Any, reach: Any, angle_min: float, incr
         elif angle == 0.0:
             angle = 0.0
         centre = int(np.rint(angle / increment))  # rint: half to even, as numpy's
-        bound = math.hypot(lx[i], ly[i]) + tolerance
+        bound = np.hypot(lx[i], ly[i]) + tolerance
         beyond = True
         for offset in range(-margin, margin + 1):
             ray = centre + offset
@@ -277,7 +280,7 @@ def _nearest(x: float, y: float, prev: Any, near: Any, limit: float,
     b = -1
     if not finite:
         for j in range(prev.shape[0]):
-            g = math.hypot(x - prev[j, 0], y - prev[j, 1])
+            g = np.hypot(x - prev[j, 0], y - prev[j, 1])
             if math.isnan(g):
                 return -1
             if g < best:
@@ -287,7 +290,7 @@ def _nearest(x: float, y: float, prev: Any, near: Any, limit: float,
         ex, ey = x - prev[j, 0], y - prev[j, 1]
         if abs(ex) > limit or abs(ey) > limit or abs(ex) > best or abs(ey) > best:
             continue
-        g = math.hypot(ex, ey)
+        g = np.hypot(ex, ey)
         if g < best:
             best, b = g, j
     return b if best <= limit else -1

@@ -11,6 +11,7 @@ keys cells as the compiled pass does, even for cells beyond 32 bits and non-fini
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -105,7 +106,27 @@ def test_the_merge_keys_cells_alike_compiled_and_interpreted(x: float) -> None:
             3, 0.01)
     with np.errstate(invalid="ignore"):
         got = memory_kernels.remember(*args)
-        twin = memory_kernels.remember.py_func(*args)
+        twin = _twin(memory_kernels.remember)(*args)
     for g, t in zip(got, twin, strict=True):
         assert g.dtype == t.dtype
         np.testing.assert_array_equal(g, t)
+
+
+def _twin(kernel: Any) -> Any:
+    """What runs instead of ``kernel`` with ``NUMBA_DISABLE_JIT=1``: its Python function."""
+    return getattr(kernel, "py_func", kernel)
+
+
+def test_the_hypot_tests_python_twins_give_the_compiled_answers_at_the_edge() -> None:
+    # CPython's math.hypot is its own algorithm, numpy's and numba's the C library's: about one
+    # pair in 200 of these differs in the last bit, and at a limit equal to the compiled length
+    # a twin on math.hypot answered the other way
+    rng = np.random.default_rng(21)
+    a, b = rng.normal(size=4000), rng.normal(size=4000)
+    lengths = np.hypot(a, b)
+    for kernel in (memory_kernels._within, memory_kernels._beyond):
+        twin = _twin(kernel)
+        for x, y, limit in zip(a, b, lengths, strict=True):
+            for edge in (limit, np.nextafter(limit, 0.0), np.nextafter(limit, 2.0)):
+                assert twin(float(x), float(y), float(edge)) == kernel(float(x), float(y),
+                                                                       float(edge))

@@ -12,7 +12,7 @@ from kachaka_lidar_control.core.robot import KACHAKA_FOOTPRINT, LASER_X, LASER_Y
 from kachaka_lidar_control.core.values import Pose2D, Scan
 from kachaka_lidar_control.estimation.memory import LaserMount, TrackPose
 from kachaka_lidar_control.estimation.scan import validated
-from kachaka_lidar_control.supervisor.closing import ClosingConfig, judge
+from kachaka_lidar_control.supervisor.closing import ClosingConfig, _clearance, judge
 
 
 def test_points_of_one_column_raise_with_or_without_a_reference() -> None:
@@ -28,3 +28,14 @@ def test_points_of_one_column_raise_with_or_without_a_reference() -> None:
         with pytest.raises(ValueError, match="expected"):
             judge(scan, points[:, :1].copy(), at, 1.3, reference, ClosingConfig(),
                   KACHAKA_FOOTPRINT, mount)
+
+
+def test_the_footprint_distance_twin_gives_the_compiled_bits() -> None:
+    # numpy.hypot in the kernel: its Python twin (NUMBA_DISABLE_JIT=1) calls the C library's
+    # hypot as the compiled kernel does, not CPython's math.hypot (a last bit apart for some)
+    rng = np.random.default_rng(22)
+    fp = KACHAKA_FOOTPRINT
+    twin = getattr(_clearance, "py_func", _clearance)
+    for x, y in rng.normal(0.0, 1.0, size=(4000, 2)):
+        args = (float(x), float(y), fp.x_back, fp.x_front, fp.half_width)
+        assert twin(*args) == _clearance(*args)
