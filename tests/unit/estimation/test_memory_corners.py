@@ -54,3 +54,26 @@ def test_a_scan_of_a_vanishing_increment_keeps_the_record_and_one_answer(
     body = np.array([[0.3, 0.0], [0.35, 0.05]])  # inside the ring: known free
     assert not memory.unobserved(body, Pose2D())
     assert int(memory.seen_grid.grid.sum()) >= seen  # marked, not forgotten
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "a pose of NaN x, y or yaw makes prepare forget every remembered point (its footprint "
+    "distance is NaN) and finish remember the scan's near points as NaN, merged into one cell "
+    "key; the numpy memory did the same, and test_memory_kernels requires the compiled one to "
+    "(test_non_finite_points_poses_and_stamps_give_what_they_gave). The fix, update raising "
+    "ValueError for a non-finite pose before it changes anything (the supervisor then does not "
+    "use the scan), changes that oracle's expected outcome. The supervisor's track is finite, "
+    "so only a direct caller reaches it"))
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("pose", [Pose2D(0.0, 0.0, math.nan), Pose2D(math.nan, 0.0, 0.0)])
+def test_a_non_finite_pose_is_refused_and_forgets_nothing(pose: Pose2D) -> None:
+    memory = ObstacleMemory(MemoryConfig(), KACHAKA_FOOTPRINT, LaserMount(LASER_X, LASER_YAW))
+    n = 400
+    scan = validated(Scan.from_fields(np.full(n, 0.8), -math.pi, 2.0 * math.pi / n, 0.05, 10.0,
+                                      1.0))
+    points = np.array([[0.4, 0.0], [0.4, 0.1]])
+    memory.update(scan, points, TrackPose(Pose2D(), 0.0, 0), 1.0)
+    memory.settle()
+    with pytest.raises(ValueError, match="pose"):
+        memory.update(scan, points, TrackPose(pose, 0.0, 0), 1.1)
+    assert len(memory) == 2
