@@ -34,8 +34,8 @@ computes, operation for operation and with numpy's tie rules; that test is kept 
 (``assurance/closing_oracle.py``; ``tests/unit/supervisor/test_closing_kernel.py`` requires equal
 results, float for float; docs/performance.md, "The clearance-rate stop"). ``hypot`` is written
 ``numpy.hypot``: numba compiles it (and ``math.hypot``) to the C library's, numpy's own; CPython's
-``math.hypot`` is another algorithm, a last bit apart, so only so do the kernels' Python twins
-(``NUMBA_DISABLE_JIT=1``) judge as they do compiled.
+``math.hypot`` is another algorithm, a last bit apart for some inputs, with which the kernels'
+Python twins (``NUMBA_DISABLE_JIT=1``) would judge otherwise than compiled.
 
 Invariants: no clock (every time is an argument [s]), no random numbers, no fast-math; a
 non-finite point or pose never enters the history; an exception inside the test is the caller's

@@ -5,7 +5,8 @@ change the answer (``ObstacleMemory._free_whatever_marks``: the marking fails on
 reach that is not finite). A valid scan whose increment is so small that ``2 pi / increment``
 overflows (below about 3.5e-308 rad, which the validation accepts) made the marking raise
 (``round(inf)``) and forget the record, so the shortcut's answer and the answer after marking
-differed; the marking now takes such a scan like any other.
+differed; the marking now takes such a scan like any other. And a known defect, kept as a
+strict xfail: a non-finite pose empties the memory and fills it with NaN points.
 """
 
 from __future__ import annotations
