@@ -139,7 +139,8 @@ class BufferedQP:
         # binding of 3.8 accepts only (index, memoryview) and takes the size from the view.
         buffer: Any
         self._zeros = (np.zeros(N_VARS), np.zeros(N_VARS), np.zeros(rows))  # x0, lam_x0, lam_a0
-        buffer, self._trigger = conic.buffer()
+        with _quiet_stdout():  # the buffer's memory block is where qpOASES prints its banner
+            buffer, self._trigger = conic.buffer()
         bound = (self.h, self.g, self.a, self.lba, self.uba, self.lbx, self.ubx, *self._zeros)
         for name, arr in zip(("h", "g", "a", "lba", "uba", "lbx", "ubx", "x0", "lam_x0",
                               "lam_a0"), bound, strict=True):
@@ -545,6 +546,8 @@ class VelocityFilter:
 @_kernel
 def _feasible(v: float, w: float, a_rows: Any, b_rows: Any, lbx: Any, ubx: Any, lba: Any,
               uba: Any) -> bool:  # pragma: no cover - compiled; tested against the full check
+    if a_rows.shape[0] != b_rows.size or a_rows.shape[1] != 2:  # rows would go unchecked
+        raise ValueError("barrier rows: a and b of different lengths")
     nb = lba.size - 3
     if not (lbx[0] <= v <= ubx[0] and lbx[1] <= w <= ubx[1]):
         return False
@@ -577,6 +580,8 @@ def _fill_qp(a: Any, a_columns: Any, lba: Any, uba: Any, lbx: Any, ubx: Any, g: 
              cost: float) -> None:  # pragma: no cover - compiled; the golden outputs test it
     rows = template.shape[0]
     k = b_rows.size
+    if a_rows.shape[0] != k or a_rows.shape[1] != 2:  # rows of a would be left out of the QP
+        raise ValueError("barrier rows: a and b of different lengths")
     for i in range(rows):
         for j in range(4):
             a[i, j] = template[i, j]
@@ -618,6 +623,8 @@ def _fill_qp(a: Any, a_columns: Any, lba: Any, uba: Any, lbx: Any, ubx: Any, g: 
 def _worst(x: Any, ax: Any, lbx: Any, ubx: Any, lba: Any,
            uba: Any) -> float:  # pragma: no cover - compiled; tested against numpy's max
     # numpy's max of (lbx - x, x - ubx, lba - ax, ax - uba): the first NaN wins
+    if not (lbx.size == ubx.size == x.size and lba.size == uba.size == ax.size):
+        raise ValueError("QP bounds and rows of different lengths")  # as numpy's did
     worst = -np.inf
     for i in range(x.size):
         for d in (lbx[i] - x[i], x[i] - ubx[i]):
@@ -694,6 +701,8 @@ def _as_uncertainty(uncertainty: npt.ArrayLike | None,
         arr = np.full(n, float(arr))
     if arr.shape != (n,):
         return False, None
+    if not arr.flags.c_contiguous:  # a strided view: a numba type warm_up did not compile
+        arr = np.ascontiguousarray(arr)
     kind = _uncertainty_kind(arr)
     if kind == 0:
         return False, None

@@ -117,8 +117,14 @@ def _near_kernel(
         ok = math.isfinite(points[i, 0]) and math.isfinite(points[i, 1])
         finite[i] = ok
         n_finite += ok
-    # the box test then keeps nothing when an uncertainty is NaN
-    grow = radius + _largest_where(err, finite) if has_err and n_finite > 0 else radius
+    grow = radius
+    if has_err and n_finite > 0:
+        # a NaN would make the box keep nothing and a negative value a point look farther than
+        # it is (an obstacle gone, fewer limits): a malformed uncertainty raises (fail closed)
+        for i in range(n):
+            if finite[i] and not err[i] >= 0.0:
+                raise ValueError("an uncertainty of a finite point is NaN or negative")
+        grow = radius + _largest_where(err, finite)
     lo_x = x_back - grow
     hi_x = x_front + grow
     side = half_width + grow
@@ -138,14 +144,17 @@ def _near_kernel(
         if not (px >= lo_x and px <= hi_x and abs(py) <= side):
             continue
         n_box += 1
-        # the nearest point of the rectangle, per axis (numpy.minimum(numpy.maximum(...)))
-        cx = px if px >= x_back else x_back
-        cx = cx if cx <= x_front else x_front
-        cy = py if py >= -half_width else -half_width
-        cy = cy if cy <= half_width else half_width
+        # the nearest point of the rectangle, per axis (numpy.minimum(numpy.maximum(...)), whose
+        # tie is the second operand: a point at -0.0 on an edge at 0.0 keeps the edge's zero)
+        cx = px if px > x_back else x_back
+        cx = cx if cx < x_front else x_front
+        cy = py if py > -half_width else -half_width
+        cy = cy if cy < half_width else half_width
         dx = px - cx
         dy = py - cy
-        h = math.hypot(dx, dy)
+        # numpy's hypot: compiled, numba lowers it and math.hypot alike (libm's hypot); with
+        # NUMBA_DISABLE_JIT=1 CPython's math.hypot would round differently (0.6% of inputs)
+        h = np.hypot(dx, dy)
         if not h > 0.0:
             continue
         n_outside += 1
@@ -179,7 +188,7 @@ def near_points(
 
     One compiled pass over the points (:func:`_near_kernel`): the finite rows, a box test (only
     points inside the footprint grown by ``radius`` plus the largest uncertainty can be within
-    ``radius`` of it), the footprint offset and distance (``math.hypot``, the bits of
+    ``radius`` of it), the footprint offset and distance (``numpy.hypot``, the bits of
     ``core.geometry.footprint_distance``) and the normals, in input order. The assurance's
     point oracles judge this function (so the compiled code), and
     ``tests/unit/safety/test_safety_compiled_geometry.py`` checks it against the numpy version
@@ -194,6 +203,10 @@ def near_points(
 
     Returns:
         The kept points with distances, outward unit normals and uncertainties.
+
+    Raises:
+        ValueError: when ``uncertainty`` is not of shape ``(N,)``, or is NaN or negative at a
+            finite point (+inf is a valid, if useless, bound: the point's lower bound is 0).
     """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     has_err = uncertainty is not None
@@ -211,19 +224,30 @@ def near_points(
     return out
 
 
+_NAN_BIN = int(np.iinfo(np.intp).min)
+
+
 @_kernel
 def _closest_kernel(bearing: Any, lower: Any, bins: int,
                     scale: float) -> Any:  # pragma: no cover - compiled; judged by point_oracles
     m = bearing.size
+    if lower.size != m:  # a hand-made set: a point's bound would be another's (numpy raised)
+        raise ValueError("points and lower bounds of different lengths")
     idx = np.empty(m, np.intp)
     key = np.empty(m)
     small = True
     for i in range(m):
-        k = int((bearing[i] + math.pi) * scale)  # truncation, as numpy's astype(intp)
-        k = k if k <= bins - 1 else bins - 1     # bearing == pi exactly
+        b = bearing[i]
+        if b != b:
+            # a NaN bearing (a hand-made set: near_points keeps finite points only) is the most
+            # negative integer, numpy's cast on x86, named: numba's cast of a NaN is undefined
+            # and Python's (NUMBA_DISABLE_JIT=1) raises; it takes the sorting branch
+            k = _NAN_BIN
+        else:
+            k = int((b + math.pi) * scale)  # truncation, as numpy's astype(intp)
+            k = k if k <= bins - 1 else bins - 1     # bearing == pi exactly
         idx[i] = k
         key[i] = k * 16.0 + lower[i]
-        # (a NaN bearing casts to the most negative integer, as numpy's cast does: sorted)
         small = small and lower[i] <= 8.0 and k >= 0
     if small:
         # Every key of bin k is within [16 k, 16 k + 8]: the stable sort's first element of each
