@@ -30,9 +30,10 @@ import dataclasses
 import logging
 import math
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from typing import Any
 
@@ -73,6 +74,11 @@ FALLBACK_SHRINK = (1.0, 0.5, 0.25, 0.125)  # extra factors tried when the fallba
 def _quiet_stdout() -> Iterator[None]:
     """Silence fd 1 while building: qpOASES prints a banner from C++.
 
+    casadi's Python module sends what its C++ prints through ``sys.stdout``, which buffers it
+    when stdout is a pipe or a file (no ``PYTHONUNBUFFERED``): ``sys.stdout`` is flushed before
+    fd 1 is silenced (what was written before still appears) and again before it is restored (the
+    banner goes to the null device, not out at the next flush).
+
     See docs/toolchain.md#casadi-and-the-qp-solvers.
     """
     try:
@@ -81,13 +87,22 @@ def _quiet_stdout() -> Iterator[None]:
         yield
         return
     devnull = os.open(os.devnull, os.O_WRONLY)
+    _flush_stdout()
     try:
         os.dup2(devnull, 1)
         yield
     finally:
+        _flush_stdout()
         os.dup2(saved, 1)
         os.close(devnull)
         os.close(saved)
+
+
+def _flush_stdout() -> None:
+    stream = sys.stdout
+    if stream is not None:
+        with suppress(OSError, ValueError):  # closed or broken: nothing to keep
+            stream.flush()
 
 
 def build_conic(solver: str, rows: int) -> casadi.Function:

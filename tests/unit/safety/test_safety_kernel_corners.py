@@ -9,6 +9,7 @@ Each test failed on the code before its fix; valid inputs keep their bits
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -118,17 +119,24 @@ def test_a_strided_uncertainty_compiles_nothing_on_a_call(layout: str) -> None:
     assert got == want
 
 
-def test_building_the_qpoases_filter_prints_nothing_on_stdout() -> None:
+@pytest.mark.parametrize("unbuffered", [False, True], ids=["buffered", "unbuffered"])
+def test_building_the_qpoases_filter_prints_nothing_on_stdout(unbuffered: bool) -> None:
     # before: the conic's own FunctionBuffer (5a4f64c) allocates the memory block in which
-    # qpOASES prints its licence banner, outside the silenced build: nine lines in the node's log
+    # qpOASES prints its licence banner, outside the silenced build: nine lines in the node's log.
+    # casadi prints through sys.stdout, which buffers on a pipe: without PYTHONUNBUFFERED the
+    # banner left the buffer after fd 1 was restored (seen in CI's clean environment)
     code = ("from kachaka_lidar_control.safety import Limits, VelocityFilter, "
             "VelocityFilterConfig\n"
+            "print('before')\n"
             "VelocityFilter(Limits(), VelocityFilterConfig(solver='qpoases'))\n"
             "print('built')\n")
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    if unbuffered:
+        env["PYTHONUNBUFFERED"] = "1"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                          timeout=300, check=False, cwd=Path(__file__).parents[3])
     assert run.returncode == 0, run.stderr[-3000:]
-    assert run.stdout == "built\n"
+    assert run.stdout == "before\nbuilt\n"
 
 
 def test_a_signed_zero_on_a_footprint_edge_at_zero_gives_numpys_normal() -> None:
